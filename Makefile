@@ -1,0 +1,44 @@
+# gyro_platform: the two commands are `make demo` and `make test`.  Both make or reuse .venv.
+SHELL := /bin/bash
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+SOURCES := $(shell find gyro_platform config -type f \( -name '*.py' -o -name '*.yaml' \)) setup.py setup.cfg package.xml
+
+# Every process that starts DDS here stays on loopback, in a domain of its own.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
+export MPLBACKEND := Agg
+DOMAIN = $(shell echo $$(( ($$$$ % 90) + 10 )))
+
+.PHONY: venv test demo bench colcon-check clean
+venv: $(STAMP)
+
+$(VENV)/.deps: requirements.txt
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet -r requirements.txt
+	@touch $@
+
+# The package is installed non-editable so that its data files (ament index marker, config)
+# land under .venv/share exactly as colcon puts them under install/.
+$(STAMP): $(VENV)/.deps $(SOURCES)
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
+	@rm -rf build *.egg-info
+	@touch $@
+
+test: $(STAMP)
+	ROS_DOMAIN_ID=$(DOMAIN) $(VENV)/bin/pytest -q test
+
+demo: $(STAMP)
+	ROS_DOMAIN_ID=$(DOMAIN) $(PY) -m gyro_platform.demo
+
+bench: $(STAMP)
+	ROS_DOMAIN_ID=$(DOMAIN) $(PY) bench/run_all.py
+
+# colcon with Debian's colcon + python3-colcon-ros: checks the install layout a ROS machine gets.
+colcon-check: $(STAMP)
+	$(VENV)/bin/pytest -q test/test_colcon_layout.py
+
+clean:
+	rm -rf $(VENV) build install log .pytest_cache

@@ -1,0 +1,1 @@
+"""Physics core: plain numpy, no ROS, no mcap."""

@@ -1,0 +1,196 @@
+"""The one table of simulator parameters: names, types, defaults, ranges, units, descriptions.
+
+It feeds the core's validation (:func:`validate_params`), the node's ParameterDescriptors and the
+README's parameter table.  The node adds its own ROS-only rows (topics, limits, recording) in
+``gyro_platform.ros.params`` with the same :class:`ParamSpec`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Any, Sequence
+
+SYSTEMS = (
+    'schuler_pendulum', 'physical_pendulum', 'ins_platform', 'gyroframe',
+    'instrument_vertical', 'gyrohorizoncompass', 'lagrange_top', 'general',
+)
+REFERENCE_TRIHEDRA = ('azimuth_free', 'darboux', 'geographic')
+SPIN_LAWS = ('constant', 'darboux')
+
+# Earth model defaults (EQUATIONS.md §0; earth_rate = 0 is the papers' non-rotating sphere).
+EARTH_RADIUS = 6_371_000.0
+GRAVITY = 9.81
+EARTH_RATE = 7.292115e-5
+
+
+class ParameterError(ValueError):
+    """A parameter is unknown or has a value outside what is allowed.
+
+    ``str(err)`` is one line that names the parameter and the allowed values.
+    """
+
+    def __init__(self, name: str, message: str):
+        self.name = name
+        super().__init__(f"parameter '{name}': {message}")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: its type, default, allowed range or choices, unit and meaning.
+
+    ``kind`` is one of ``'float'``, ``'int'``, ``'bool'``, ``'str'``, ``'vector3'``.
+    ``low``/``high`` bound floats and ints (inclusive unless ``open_low``).  ``structural``
+    parameters fix the model and are read-only in the node.
+    """
+
+    name: str
+    kind: str
+    default: Any
+    unit: str
+    description: str
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    choices: Sequence[str] = field(default_factory=tuple)
+    structural: bool = False
+
+    def allowed(self) -> str:
+        """Human-readable statement of what is allowed."""
+        if self.choices:
+            return 'one of ' + ', '.join(repr(c) for c in self.choices)
+        if self.kind == 'vector3':
+            return 'a list of 3 finite numbers'
+        if self.kind == 'bool':
+            return 'true or false'
+        if self.kind == 'str':
+            return 'a string'
+        lo = '-inf' if self.low is None else f'{self.low:g}'
+        hi = 'inf' if self.high is None else f'{self.high:g}'
+        left = '(' if (self.open_low or self.low is None) else '['
+        right = ')' if self.high is None else ']'
+        return f'a finite {self.kind} in {left}{lo}, {hi}{right}'
+
+    def check(self, value: Any) -> Any:
+        """Return the value converted to its kind, or raise :class:`ParameterError`."""
+        err = ParameterError(self.name, f'got {value!r}, allowed: {self.allowed()}')
+        if self.kind == 'str':
+            if not isinstance(value, str) or (self.choices and value not in self.choices):
+                raise err
+            return value
+        if self.kind == 'bool':
+            if not isinstance(value, bool):
+                raise err
+            return value
+        if self.kind == 'vector3':
+            try:
+                vec = [float(v) for v in value]
+            except (TypeError, ValueError):
+                raise err from None
+            if len(vec) != 3 or not all(math.isfinite(v) for v in vec):
+                raise err
+            return vec
+        if isinstance(value, bool):
+            raise err
+        try:
+            num = float(value) if self.kind == 'float' else int(value)
+        except (TypeError, ValueError):
+            raise err from None
+        if self.kind == 'int' and num != value:
+            raise err
+        if not math.isfinite(num):
+            raise err
+        if self.low is not None and (num < self.low or (self.open_low and num == self.low)):
+            raise err
+        if self.high is not None and num > self.high:
+            raise err
+        return num
+
+
+_P = ParamSpec
+CORE_PARAMETERS: tuple[ParamSpec, ...] = (
+    _P('system', 'str', 'schuler_pendulum', '-',
+       'Gyropendulum system (EQUATIONS.md §7).', choices=SYSTEMS, structural=True),
+    _P('reference_trihedron', 'str', 'azimuth_free', '-',
+       'Trihedron x0y0z0 the equations are integrated in: azimuth_free C(4.14), darboux '
+       'C(2.3)-(2.4) or geographic east-north-up C(4.12)-(4.13). Changes no physical output.',
+       choices=REFERENCE_TRIHEDRA, structural=True),
+    _P('earth_radius', 'float', EARTH_RADIUS, 'm',
+       'Radius R of the sphere the pivot moves on.', low=1.0, high=1e9, structural=True),
+    _P('gravity', 'float', GRAVITY, 'm/s^2',
+       'Gravitational acceleration g at the sphere, towards its centre.',
+       low=0.0, high=1e4, open_low=True, structural=True),
+    _P('earth_rate', 'float', EARTH_RATE, 'rad/s',
+       "Earth's rotation rate U about the polar axis; 0 is the papers' non-rotating sphere.",
+       low=-1e-2, high=1e-2, structural=True),
+    _P('initial_latitude', 'float', 0.0, 'deg',
+       'Geodetic (= geocentric, on the sphere) latitude of the pivot at the first sample.',
+       low=-89.0, high=89.0, structural=True),
+    _P('initial_longitude', 'float', 0.0, 'deg',
+       'Longitude of the pivot at the first sample.', low=-180.0, high=360.0, structural=True),
+    _P('initial_error', 'vector3', (0.0, 0.0, 0.0), 'rad',
+       'Rotation vector from the ideal platform frame to the actual one, in ideal axes, at the '
+       'first sample.', structural=True),
+    _P('initial_error_rate', 'vector3', (0.0, 0.0, 0.0), 'rad/s',
+       'Angular velocity of the actual frame relative to the ideal one at the first sample, in '
+       'ideal axes. Its z part is replaced by what the spin law fixes (see README).',
+       structural=True),
+    _P('max_step', 'float', 0.01, 's',
+       'Largest integration step; a sample interval longer than this is split evenly.',
+       low=1e-6, high=3600.0, structural=True),
+    _P('pendulosity', 'float', 1.0, 'kg*m',
+       'l*m: distance l from the pivot down to the centre of mass times the mass m. Negative '
+       '(centre of mass above the pivot) only for lagrange_top.', low=-1e6, high=1e6,
+       structural=True),
+    _P('equatorial_inertia', 'float', 0.0, 'kg*m^2',
+       'I1 = I2: moment of inertia about an equatorial axis through the pivot (k of C(1.1) for '
+       'physical_pendulum, lagrange_top, general). 0 means the system default (I1 = lm*R for '
+       'the Schuler-tuned systems).', low=0.0, high=1e15, structural=True),
+    _P('polar_inertia', 'float', 0.0, 'kg*m^2',
+       'I3: moment of inertia about the symmetry axis z (total, rotors included, for '
+       'gyroframe).', low=0.0, high=1e15, structural=True),
+    _P('spin_rate', 'float', 0.0, 'rad/s',
+       'r: absolute rate of the instrument trihedron about z at the first sample, for the '
+       'systems whose r is constant.', low=-1e5, high=1e5, structural=True),
+    _P('angular_momentum', 'float', 0.0, 'kg*m^2/s',
+       'H: angular momentum of each of the two rotors of the gyrohorizoncompass; needs '
+       '2H >= lm*v at the first sample. 0 means 2H = lm*v (rotor axes parallel).',
+       low=0.0, high=1e12, structural=True),
+    _P('gyroscopic_coefficient', 'float', 0.0, '-',
+       'a of C(1.1), for the general system only.', low=-1e6, high=1e6, structural=True),
+    _P('spin_law', 'str', 'constant', '-',
+       "Law for r, for the general system only: 'constant' (r = spin_rate) or 'darboux' "
+       '(r = r0 of the Darboux trihedron, as for the instrument vertical).',
+       choices=SPIN_LAWS, structural=True),
+)
+
+CORE_BY_NAME = {spec.name: spec for spec in CORE_PARAMETERS}
+
+
+def validate_params(params: dict | None) -> dict:
+    """Check a parameter dict against :data:`CORE_PARAMETERS` and fill in defaults.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown name, a wrong type, NaN/Inf, or a value outside its range.  Cross-checks
+        between parameters (inertia triangle inequality, sign of pendulosity) are made by
+        :func:`gyro_platform.core.systems.build_system`.
+    """
+    params = dict(params or {})
+    out = {}
+    for name in params:
+        if name not in CORE_BY_NAME:
+            raise ParameterError(name, 'unknown parameter; known: ' + ', '.join(CORE_BY_NAME))
+    for spec in CORE_PARAMETERS:
+        out[spec.name] = spec.check(params.get(spec.name, spec.default))
+    return out
+
+
+def markdown_table(specs: Sequence[ParamSpec] = CORE_PARAMETERS) -> str:
+    """The README's parameter table, generated from the specs."""
+    rows = ['| name | type | default | unit | allowed | meaning |', '|---|---|---|---|---|---|']
+    for s in specs:
+        default = list(s.default) if isinstance(s.default, tuple) else s.default
+        rows.append(f'| `{s.name}` | {s.kind} | `{default}` | {s.unit} | {s.allowed()} | '
+                    f'{s.description} |')
+    return '\n'.join(rows)

@@ -1,0 +1,182 @@
+"""``base_motion``: the embedded default source of base motion for gyro_platform_node.
+
+Publishes, at ``rate`` Hz of scenario time, for the scenario ``scenario`` of
+:mod:`gyro_platform.core.scenarios`:
+
+* ``base/velocity`` (geometry_msgs/msg/TwistStamped): Earth-relative ENU velocity, m/s;
+* ``base/acceleration`` (geometry_msgs/msg/AccelStamped): d/dt of those ENU components, m/s^2;
+* ``base/fix`` (sensor_msgs/msg/NavSatFix): latitude/longitude in deg, altitude 0 m;
+* ``/clock`` (rosgraph_msgs/msg/Clock) when ``publish_clock`` is true.
+
+Sample k is stamped ``start_time + k / rate`` (the scenario's own time; no wall clock in the
+data).  Wall-clock pacing is ``rate * time_scale`` samples per second (absolute deadlines, no
+drift); ``duration`` > 0 ends the process after the sample at ``duration`` s of scenario time.
+QoS: reliable, depth 10 (a best-effort subscriber matches it).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from geometry_msgs.msg import AccelStamped, TwistStamped
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import NavSatFix, NavSatStatus
+
+from gyro_platform.core.parameters import CORE_BY_NAME, ParamSpec
+from gyro_platform.core.scenarios import make_scenario, PositionSource, SCENARIOS
+from gyro_platform.ros.messages import nanoseconds_to_stamp
+from gyro_platform.ros.params import declare_specs, unknown_overrides
+from gyro_platform.ros.process import run_process
+
+_P = ParamSpec
+BASE_MOTION_PARAMETERS: tuple[ParamSpec, ...] = (
+    _P('scenario', 'str', 'stationary', '-', 'Base motion to publish.', choices=SCENARIOS,
+       structural=True),
+    _P('rate', 'float', 200.0, 'Hz', 'Samples per second of scenario time.', low=0.0,
+       high=100000.0, open_low=True, structural=True),
+    _P('duration', 'float', 0.0, 's', 'Scenario time to publish, then exit; 0 = forever.',
+       low=0.0, high=1e9, structural=True),
+    _P('time_scale', 'float', 1.0, '-',
+       'Scenario seconds per wall second (> 1 runs faster than real time).', low=0.0,
+       high=1e6, open_low=True, structural=True),
+    _P('start_time', 'float', 0.0, 's', 'Stamp of the first sample.', low=0.0, high=4e9,
+       structural=True),
+    _P('publish_clock', 'bool', False, '-', 'Publish /clock with the sample stamps.',
+       structural=True),
+    _P('publish_acceleration', 'bool', True, '-', 'Publish base/acceleration.', structural=True),
+    _P('publish_fix', 'bool', True, '-', 'Publish base/fix.', structural=True),
+    _P('speed', 'float', 0.0, 'm/s',
+       'Speed of circle, ship and aircraft; 0 = the scenario default (20, 10, 250 m/s).',
+       low=0.0, high=1e5, structural=True),
+    _P('rho', 'float', 0.0157, '-',
+       'schuler_circulation: sine of the angular radius of the circle (Zhbanov §5).',
+       low=0.0, high=1.0, open_low=True, structural=True),
+    _P('wait_for_subscribers', 'int', 0, '-',
+       'Before the first sample, wait (up to 30 s) until base/velocity has this many '
+       'subscribers.', low=0, high=1000, structural=True),
+    _P('frame_id', 'str', 'enu', '-', 'header.frame_id of the velocity and acceleration.',
+       structural=True),
+    CORE_BY_NAME['earth_radius'], CORE_BY_NAME['gravity'],
+    CORE_BY_NAME['initial_latitude'], CORE_BY_NAME['initial_longitude'],
+)
+SUBSCRIBER_WAIT_S = 30.0
+
+
+def scenario_from_values(values: dict):
+    """The :class:`~gyro_platform.core.scenarios.Scenario` the parameter values describe."""
+    name = values['scenario']
+    options = {'earth_radius': values['earth_radius'],
+               'initial_latitude': values['initial_latitude'],
+               'initial_longitude': values['initial_longitude']}
+    if name in ('circle', 'ship', 'aircraft') and values['speed'] > 0:
+        options['speed'] = values['speed']
+    if name == 'schuler_circulation':
+        options.update(rho=values['rho'], gravity=values['gravity'],
+                       center_longitude=values['initial_longitude'])
+    return make_scenario(name, **options)
+
+
+class BaseMotionNode(Node):
+    """Publisher of one scenario; :meth:`run` paces and publishes until done or shut down."""
+
+    def __init__(self):
+        super().__init__('base_motion')
+        self.values = declare_specs(self, BASE_MOTION_PARAMETERS)
+        for name in unknown_overrides(self, BASE_MOTION_PARAMETERS):
+            self.get_logger().warning(f"unknown parameter '{name}' ignored")
+        self.scenario = scenario_from_values(self.values)
+        self.position = PositionSource(self.scenario)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_velocity = self.create_publisher(TwistStamped, 'base/velocity', qos)
+        self.pub_acceleration = (self.create_publisher(AccelStamped, 'base/acceleration', qos)
+                                 if self.values['publish_acceleration'] else None)
+        self.pub_fix = (self.create_publisher(NavSatFix, 'base/fix', qos)
+                        if self.values['publish_fix'] else None)
+        self.pub_clock = (self.create_publisher(Clock, '/clock', qos)
+                          if self.values['publish_clock'] else None)
+        self.published = 0
+
+    def _wait_for_subscribers(self) -> None:
+        wanted = self.values['wait_for_subscribers']
+        deadline = time.monotonic() + SUBSCRIBER_WAIT_S
+        while (wanted and rclpy.ok() and self.pub_velocity.get_subscription_count() < wanted
+               and time.monotonic() < deadline):
+            time.sleep(0.02)
+        if wanted and self.pub_velocity.get_subscription_count() < wanted:
+            self.get_logger().warning(
+                f'only {self.pub_velocity.get_subscription_count()} of {wanted} subscribers '
+                f'after {SUBSCRIBER_WAIT_S:.0f} s; publishing anyway')
+
+    def publish_sample(self, k: int) -> None:
+        """Publish sample k (scenario time k / rate)."""
+        rate, frame = self.values['rate'], self.values['frame_id']
+        tau = k / rate
+        stamp_ns = round(self.values['start_time'] * 1e9) + round(k * 1e9 / rate)
+        stamp = nanoseconds_to_stamp(stamp_ns)
+        if self.pub_clock is not None:
+            self.pub_clock.publish(Clock(clock=stamp))
+        if self.pub_fix is not None:
+            lat, lon = self.position(tau)
+            fix = NavSatFix()
+            fix.header.stamp, fix.header.frame_id = stamp, frame
+            fix.status.status, fix.status.service = NavSatStatus.STATUS_FIX, NavSatStatus.SERVICE_GPS
+            fix.latitude, fix.longitude, fix.altitude = lat, (lon + 180.0) % 360.0 - 180.0, 0.0
+            fix.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
+            self.pub_fix.publish(fix)
+        if self.pub_acceleration is not None:
+            acc = AccelStamped()
+            acc.header.stamp, acc.header.frame_id = stamp, frame
+            a = self.scenario.acceleration(tau)
+            acc.accel.linear.x, acc.accel.linear.y, acc.accel.linear.z = (float(c) for c in a)
+            self.pub_acceleration.publish(acc)
+        vel = TwistStamped()
+        vel.header.stamp, vel.header.frame_id = stamp, frame
+        v = self.scenario.velocity(tau)
+        vel.twist.linear.x, vel.twist.linear.y, vel.twist.linear.z = (float(c) for c in v)
+        self.pub_velocity.publish(vel)
+        self.published += 1
+
+    def run(self) -> None:
+        """Publish until ``duration`` is reached or ROS shuts down (SIGINT/SIGTERM)."""
+        self._wait_for_subscribers()
+        rate, duration = self.values['rate'], self.values['duration']
+        last = math.floor(duration * rate + 1e-9) if duration > 0 else None
+        wall_period = 1.0 / (rate * self.values['time_scale'])
+        self.get_logger().info(
+            f"scenario {self.values['scenario']} at {rate:g} Hz, time_scale "
+            f"{self.values['time_scale']:g}, duration "
+            f"{'forever' if last is None else f'{duration:g} s'}")
+        start = time.monotonic()
+        k = 0
+        while rclpy.ok() and (last is None or k <= last):
+            delay = start + k * wall_period - time.monotonic()
+            if delay > 0:
+                time.sleep(min(delay, 0.1))
+                continue
+            self.publish_sample(k)
+            k += 1
+        for pub in (self.pub_velocity, self.pub_acceleration, self.pub_fix):
+            if pub is not None and rclpy.ok():
+                pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
+        self.get_logger().info(f'published {self.published} samples')
+
+
+def _body(_args: list[str]) -> int:
+    node = BaseMotionNode()
+    try:
+        node.run()
+    finally:
+        node.destroy_node()
+    return 0
+
+
+def main(argv=None) -> int:
+    """Console script ``base_motion`` (``--ros-args -p scenario:=circle -p rate:=200 ...``)."""
+    return run_process('base_motion', _body, argv)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
