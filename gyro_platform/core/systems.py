@@ -96,9 +96,9 @@ def build_system(p: dict, earth: Earth) -> SystemModel:
         i1 = lm * R
         given = p['equatorial_inertia']
         if given and abs(given - i1) > 1e-12 * i1:
-            raise ParameterError('equatorial_inertia', f'schuler_pendulum fixes it to '
-                                 f'pendulosity*earth_radius = {i1!r}; got {given!r} (use '
-                                 'physical_pendulum for an untuned pendulum)')
+            raise ParameterError('equatorial_inertia', f'got {given!r}; allowed: 0 or '
+                                 f'pendulosity*earth_radius = {i1!r}, which schuler_pendulum '
+                                 'fixes (use physical_pendulum for an untuned pendulum)')
         i3 = p['polar_inertia'] or i1
         _triangle(i1, i3)
         return SystemModel(system, (i1 - i3) / i1, i1, lm, 'constant', p['spin_rate'],
