@@ -1,0 +1,106 @@
+"""Unit tests of the quaternion algebra, the interpolant and the input gate."""
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from gyro_platform.core import quaternion as quat
+from gyro_platform.core.base_motion import derivative_at_last, HermiteInterval
+from gyro_platform.core.input_gate import GateLimits, InputGate
+
+RNG = np.random.default_rng(3)
+
+
+def random_unit():
+    q = RNG.normal(size=4)
+    return q / np.linalg.norm(q)
+
+
+def test_matrices_are_left_and_right_multiplication():
+    """C(1.5) M, N and C(4.1) E3, M_ω against the Hamilton product (exact to 1e-15)."""
+    for _ in range(20):
+        a, b = random_unit(), random_unit()
+        assert np.allclose(quat.left_matrix(a) @ b, quat.multiply(a, b), atol=1e-15)
+        assert np.allclose(quat.right_matrix(a) @ b, quat.multiply(b, a), atol=1e-15)
+        assert np.allclose(quat.E3 @ b, quat.multiply(b, [0, 0, 0, 1.0]), atol=1e-15)
+        w = RNG.normal(size=3)
+        assert np.allclose(quat.omega_matrix(w) @ b, quat.multiply(quat.pure(w), b),
+                           atol=1e-15)
+        # C(1.4): diag(1, A) = Mᵀ N.
+        big = quat.left_matrix(a).T @ quat.right_matrix(a)
+        assert np.allclose(big[1:, 1:], quat.direction_cosines(a), atol=1e-15)
+
+
+def test_direction_cosines_match_scipy_convention():
+    """EQUATIONS.md §1: A = Rotation.from_quat([l1, l2, l3, l0]).as_matrix().T."""
+    for _ in range(10):
+        q = random_unit()
+        expected = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix().T
+        assert np.allclose(quat.direction_cosines(q), expected, atol=1e-15)
+        v = RNG.normal(size=3)
+        assert np.allclose(quat.rotate(q, v), expected.T @ v, atol=1e-14)
+
+
+def test_rotation_vector_and_swing_twist_round_trip():
+    for _ in range(50):
+        phi = RNG.normal(size=3) * 0.7
+        q = quat.from_rotation_vector(phi)
+        assert np.allclose(q, quat.canonical(Rotation.from_rotvec(phi).as_quat()[[3, 0, 1, 2]]),
+                           atol=1e-15)
+        tx, ty, psi = quat.swing_twist(q)
+        rebuilt = quat.multiply(quat.from_rotation_vector([tx, ty, 0.0]), quat.about_z(psi))
+        assert np.allclose(quat.canonical(rebuilt), quat.canonical(q), atol=1e-14)
+        assert math.hypot(tx, ty) == pytest.approx(quat.tilt_angle(q), abs=1e-14)
+    assert quat.from_rotation_vector([1e-12, 0, 0])[1] == pytest.approx(5e-13, rel=1e-15)
+
+
+def test_hermite_interval_is_exact_for_cubics_and_lagrange_derivative_for_cubics():
+    c = RNG.normal(size=(4, 2))
+
+    def v(t):
+        return c[0] + t * (c[1] + t * (c[2] + t * c[3]))
+
+    def a(t):
+        return c[1] + t * (2 * c[2] + 3 * t * c[3])
+
+    seg = HermiteInterval(0.3, 1.1, v(0.3), a(0.3), v(1.1), a(1.1))
+    for t in np.linspace(0.3, 1.1, 7):
+        val, der, der2 = seg.evaluate(t)
+        assert np.allclose(val, v(t), atol=1e-14)
+        assert np.allclose(der, a(t), atol=1e-13)
+        assert np.allclose(der2, 2 * c[2] + 6 * t * c[3], atol=1e-12)
+    times = [0.0, 0.1, 0.25, 0.3]
+    assert np.allclose(derivative_at_last(times, [v(s) for s in times]), a(0.3), atol=1e-11)
+
+
+def test_gate_policy():
+    gate = InputGate(GateLimits(max_speed=100.0, max_acceleration=10.0, max_gap=1.0,
+                                reset_threshold=5.0))
+    assert len(gate.velocity(0.0, [1, 0, 0])) == 1
+    assert gate.velocity(0.0, [1, 0, 0]) == [] and gate.counters['rejected_duplicate'] == 1
+    assert gate.velocity(0.5, [float('nan'), 0, 0]) == []
+    assert gate.velocity(0.5, [200, 0, 0]) == [] and gate.counters['rejected_speed'] == 1
+    assert len(gate.velocity(0.5, [1, 0, 0])) == 1
+    assert gate.velocity(0.2, [1, 0, 0]) == [] and gate.counters['rejected_backwards'] == 1
+    gap = gate.velocity(3.0, [1, 0, 0])
+    assert gap[0].gap and gate.counters['gaps'] == 1
+    # Once accelerations flow, a velocity waits for its partner.
+    assert gate.acceleration(3.1, [0, 50, 0]) == []          # over the limit: rejected
+    assert gate.counters['rejected_acceleration'] == 1
+    assert gate.acceleration(3.1, [0, 1, 0]) == []           # arrives first, waits
+    paired = gate.velocity(3.1, [1, 0.1, 0])
+    assert len(paired) == 1 and paired[0].acceleration[1] == 1.0
+    assert gate.velocity(3.2, [1, 0.2, 0]) == []             # held for its acceleration
+    gate.fix(3.2, 10.0, 20.0)
+    released = gate.acceleration(3.2, [0, 1, 0])
+    assert len(released) == 1 and released[0].position == (10.0, 20.0)
+    assert gate.velocity(3.3, [1, 0.3, 0]) == []
+    unpaired = gate.velocity(3.4, [1, 0.4, 0])               # the newer one releases it
+    assert [s.t for s in unpaired] == [3.3] and unpaired[0].acceleration is None
+    looped = gate.velocity(-10.0, [1, 0, 0])                 # a bag that loops
+    assert [s.t for s in looped] == [3.4] and gate.counters['resets'] == 1
+    last = gate.flush()                                      # end of input releases it
+    assert [s.t for s in last] == [-10.0] and last[0].reset
+    assert gate.flush() == []
+    assert gate.fix(0, float('nan'), 0) == [] and gate.counters['rejected_fix'] == 1
