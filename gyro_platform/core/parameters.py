@@ -194,3 +194,7 @@ def markdown_table(specs: Sequence[ParamSpec] = CORE_PARAMETERS) -> str:
         rows.append(f'| `{s.name}` | {s.kind} | `{default}` | {s.unit} | {s.allowed()} | '
                     f'{s.description} |')
     return '\n'.join(rows)
+
+
+if __name__ == '__main__':  # python -m gyro_platform.core.parameters: the README table
+    print(markdown_table())
