@@ -189,7 +189,7 @@ def _records(file: str):
                 yield record
     except BagReadError:
         raise
-    except _READ_ERRORS as err:
+    except Exception as err:  # noqa: BLE001 - zstd, lz4, struct, mcap: all mean corrupt
         raise BagReadError(f'{file}: corrupt MCAP data ({type(err).__name__}: {err}); try: '
                            f'gyro-platform bag repair {file}') from None
 

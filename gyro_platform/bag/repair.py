@@ -107,7 +107,7 @@ def _salvage(src: str, dst: str, result: FileRepair) -> None:
                 if isinstance(record, Chunk):
                     try:
                         inner = breakup_chunk(record, validate_crc=True)
-                    except _ERRORS:
+                    except Exception:  # noqa: BLE001 - zstd/lz4/crc errors alike
                         result.skipped_chunks += 1   # framing intact, payload damaged
                         continue
                     for item in inner:
@@ -134,32 +134,31 @@ def _salvage(src: str, dst: str, result: FileRepair) -> None:
 
 
 def repair_file(path: str) -> FileRepair:
-    """Repair one ``.mcap`` in place (original kept as ``<path>.truncated``)."""
+    """Check one ``.mcap`` by reading all of it; rebuild it if it is truncated or damaged.
+
+    The rebuilt file takes the original name; the original is kept as ``<path>.truncated``
+    (no footer) or ``<path>.corrupt`` (footer present but damaged records).
+    """
     result = FileRepair(path=path, repaired=False)
     try:
         check_complete(path)
-        complete = True
+        suffix = '.corrupt'
     except BagReadError:
-        complete = False
-    if complete:
-        # a finished file: only gather its topics for metadata.yaml
-        tmp = _free_name(path + '.scan')
-        try:
-            _salvage(path, tmp, result)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)  # our own temporary copy, not user data
-        return result
-    kept = _free_name(path + '.truncated')
-    os.rename(path, kept)
-    result.kept_as, result.repaired = kept, True
+        suffix = '.truncated'
+    tmp = _free_name(path + '.repairing')
     try:
-        _salvage(kept, path, result)
+        _salvage(path, tmp, result)
     except BaseException:
-        if os.path.exists(path):   # half-written output of ours: put the original back
-            os.remove(path)
-        os.rename(kept, path)
+        if os.path.exists(tmp):   # our own half-written output, not user data
+            os.remove(tmp)
         raise
+    if suffix == '.corrupt' and not result.skipped_chunks and result.stopped_at is None:
+        os.remove(tmp)            # the file was fine: leave it untouched
+        return result
+    kept = _free_name(path + suffix)
+    os.rename(path, kept)
+    os.rename(tmp, path)
+    result.kept_as, result.repaired = kept, True
     return result
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from typing import Sequence
+import warnings
 
 import numpy as np
 
@@ -29,6 +30,42 @@ from gyro_platform.core.systems import build_system
 
 # Velocity samples kept for differentiating when no acceleration is given (cubic through 4).
 _HISTORY = 4
+BACKENDS = ('auto', 'compiled', 'numpy')
+_NO_NUMBA_WARNED = False
+
+
+def _compiled_module():
+    """``gyro_platform.core.compiled``, or None (with one warning per process) without numba."""
+    global _NO_NUMBA_WARNED
+    try:
+        from gyro_platform.core import compiled
+    except ImportError as exc:
+        if not _NO_NUMBA_WARNED:
+            _NO_NUMBA_WARNED = True
+            warnings.warn(f'numba is not importable ({exc}); the simulator falls back to the '
+                          'numpy reference path (about 100x slower)', RuntimeWarning,
+                          stacklevel=3)
+        return None
+    return compiled
+
+
+def _resolve_backend(backend: str, form: str, system) -> str:
+    """'compiled' or 'numpy' for the requested backend (see :class:`Simulator`)."""
+    if backend not in BACKENDS:
+        raise ValueError(f'backend must be one of {", ".join(map(repr, BACKENDS))}, '
+                         f'got {backend!r}')
+    if backend == 'numpy':
+        return 'numpy'
+    first_order_only = form == 'first_order' and system.spin_law != 'gyrocompass'
+    if first_order_only:
+        if backend == 'compiled':
+            raise ValueError("backend='compiled' integrates the second-order form only; use "
+                             "backend='numpy' (or 'auto') for form='first_order'")
+        return 'numpy'
+    if backend == 'compiled':
+        from gyro_platform.core import compiled  # noqa: F401  (ImportError names numba)
+        return 'compiled'
+    return 'compiled' if _compiled_module() is not None else 'numpy'
 
 
 @dataclass
@@ -63,6 +100,11 @@ class Simulator:
         'second_order' integrates C(4.10) (production); 'first_order' integrates
         C(1.1) + C(1.6) + C(1.7), an independent cross-check.  The gyrohorizoncompass always
         uses its own first-order form C(2.1)-(2.2).
+    backend : {'auto', 'compiled', 'numpy'}
+        'numpy' is the reference path; 'compiled' runs the same equations as numba kernels
+        (:mod:`gyro_platform.core.compiled`, agreeing to round-off, about 100x faster);
+        'auto' is 'compiled' when numba imports (else 'numpy', with one warning) and 'numpy'
+        for form='first_order'.  ``self.backend`` is the one in use.
 
     Raises
     ------
@@ -70,7 +112,8 @@ class Simulator:
         For an unknown parameter or an invalid value (the message names it).
     """
 
-    def __init__(self, params: dict | None = None, *, form: str = 'second_order'):
+    def __init__(self, params: dict | None = None, *, form: str = 'second_order',
+                 backend: str = 'auto'):
         if form not in ('second_order', 'first_order'):
             raise ValueError(f"form must be 'second_order' or 'first_order', got {form!r}")
         self.params = validate_params(params)
@@ -79,6 +122,15 @@ class Simulator:
         self.system = build_system(p, self.earth)
         self.dynamics = make_dynamics(self.system, self.earth, p['reference_trihedron'], form)
         self.max_step = p['max_step']
+        self.backend = _resolve_backend(backend, form, self.system)
+        self._kernel = None
+        if self.backend == 'compiled':
+            from gyro_platform.core import compiled
+            self._compiled = compiled
+            self._cfg = compiled.make_config(self.dynamics, p)
+            self._out = np.zeros(compiled.OUT_SIZE)
+            self._work = np.zeros((compiled.WORK_ROWS, compiled.WORK_WIDTH))
+            self._kernel = compiled.sample_step
         self.reset()
 
     def reset(self) -> None:
@@ -91,6 +143,10 @@ class Simulator:
         self._lat = math.radians(self.params['initial_latitude'])
         self._lon = math.radians(self.params['initial_longitude'])
         self.sample_count = 0
+        if self._kernel is not None:
+            self._mem = self._compiled.new_memory(self.params)
+            self._y = np.zeros(self._compiled.STATE_SIZE)
+            self._t_last: float | None = None
 
     # ------------------------------------------------------------------ the streaming step
     def step(self, t: float, velocity_enu: Sequence[float],
@@ -119,22 +175,43 @@ class Simulator:
         KinematicsError
             When the reference trihedron is undefined (a pole; v = 0 for Darboux).
         """
-        t = float(t)
-        v = _finite_vector('velocity_enu', velocity_enu)[:2]
-        a = None if acceleration_enu is None else \
-            _finite_vector('acceleration_enu', acceleration_enu)[:2]
-        if position is not None:
-            lat_deg, lon_deg = (float(x) for x in position)
-            if not (math.isfinite(lat_deg) and math.isfinite(lon_deg)) or abs(lat_deg) > 90.0:
-                raise ValueError(f'position must be finite (lat, lon) degrees, got {position!r}')
-        if not math.isfinite(t):
-            raise ValueError(f'sample time must be finite, got {t!r}')
-        if self._times and t <= self._times[-1]:
-            raise ValueError(f'sample time {t!r} s does not increase (previous '
-                             f'{self._times[-1]!r} s)')
+        if self._kernel is not None:
+            return self._step_compiled(t, velocity_enu, acceleration_enu, position)
+        t, v, a = _checked_sample(t, velocity_enu, acceleration_enu, position,
+                                  self._times[-1] if self._times else None)
         if not self._times:
             return self._first(t, v, a, position)
         return self._advance(t, v, a, position)
+
+    def _step_compiled(self, t, velocity_enu, acceleration_enu, position) -> PlatformState:
+        """:meth:`step` on the compiled kernel: one call per sample, same semantics."""
+        sample = _fast_sample(t, velocity_enu, acceleration_enu, position, self._t_last)
+        if sample is None:  # unusual input types, or bad input: the reference checks decide
+            t, v, a = _checked_sample(t, velocity_enu, acceleration_enu, position,
+                                      self._t_last)
+            has_a = a is not None
+            sample = (t, v[0], v[1], has_a, a[0] if has_a else 0.0, a[1] if has_a else 0.0,
+                      position is not None, *((float(position[0]), float(position[1]))
+                                              if position is not None else (0.0, 0.0)))
+        t, ve, vn, has_a, ae, an, has_pos, lat, lon = sample
+        status = self._kernel(self._cfg, self._mem, self._y, t, ve, vn, has_a, ae, an,
+                              has_pos, lat, lon, self._out, self._work)
+        compiled = self._compiled
+        if status:
+            # Like the reference: a failed first sample stays recorded, and a failure in the
+            # outputs comes after the interval was committed.
+            if status >= compiled.AFTER_COMMIT or self._t_last is None:
+                self._t_last = t
+            if status >= compiled.AFTER_COMMIT:
+                self.sample_count += 1
+            raise compiled.status_error(status, self._mem[compiled.M_ERRVAL], self._cfg)
+        self._t_last = t
+        self.sample_count += 1
+        o = self._out
+        return PlatformState(
+            t=t, orientation=o[1:5].copy(), error=o[5:9].copy(), tilt=float(o[9]),
+            error_angles=o[10:13].copy(), latitude=float(o[13]), longitude=float(o[14]),
+            norm_error=float(o[15]), substeps=int(o[16]), step=float(o[17]))
 
     def _first(self, t, v, a, position) -> PlatformState:
         if position is not None:
@@ -212,7 +289,7 @@ class SimulationResult:
 
 def simulate(params: dict | None, t: np.ndarray, velocity_enu: np.ndarray,
              acceleration_enu: np.ndarray | None = None, position: np.ndarray | None = None,
-             *, form: str = 'second_order') -> SimulationResult:
+             *, form: str = 'second_order', backend: str = 'auto') -> SimulationResult:
     """Simulate the platform over sampled base motion.
 
     Parameters
@@ -229,6 +306,8 @@ def simulate(params: dict | None, t: np.ndarray, velocity_enu: np.ndarray,
         Fixes (latitude, longitude) in degrees; rows of NaN mean "no fix at this sample".
     form : {'second_order', 'first_order'}
         The equations to integrate (see :class:`Simulator`).
+    backend : {'auto', 'compiled', 'numpy'}
+        See :class:`Simulator`; the compiled batch runs every sample in one kernel call.
 
     Returns
     -------
@@ -247,12 +326,104 @@ def simulate(params: dict | None, t: np.ndarray, velocity_enu: np.ndarray,
     pos = None if position is None else np.asarray(position, dtype=float)
     if pos is not None and pos.shape != (n, 2):
         raise ValueError(f'position must be (N, 2), got {pos.shape}')
-    sim = Simulator(params, form=form)
+    sim = Simulator(params, form=form, backend=backend)
+    if sim.backend == 'compiled':
+        return _simulate_compiled(sim, t, vel, acc, pos)
     states = []
     for i in range(n):
         fix = None if pos is None or np.isnan(pos[i, 0]) else pos[i]
         states.append(sim.step(t[i], vel[i], None if acc is None else acc[i], fix))
     return _collect(states)
+
+
+def _simulate_compiled(sim: Simulator, t, vel, acc, pos) -> SimulationResult:
+    """simulate() on the compiled kernel: the same sample_step as Simulator.step, in one loop."""
+    compiled = sim._compiled
+    n = t.shape[0]
+    bad = _first_bad_sample(t, vel, acc, pos)
+    rows = np.empty((n, compiled.OUT_SIZE))
+    no_data = np.zeros((1, 2))
+    status, index = compiled.run_samples(
+        sim._cfg, sim._mem, sim._y, np.ascontiguousarray(t), np.ascontiguousarray(vel[:, :2]),
+        no_data if acc is None else np.ascontiguousarray(acc[:, :2]), acc is not None,
+        no_data if pos is None else np.ascontiguousarray(pos), pos is not None, bad, rows)
+    if status:
+        raise compiled.status_error(status, sim._mem[compiled.M_ERRVAL], sim._cfg)
+    if bad < n:  # the reference raises its own message at the first bad sample
+        fix = None if pos is None or np.isnan(pos[bad, 0]) else pos[bad]
+        _checked_sample(t[bad], vel[bad], None if acc is None else acc[bad], fix,
+                        t[bad - 1] if bad else None)
+    return SimulationResult(
+        t=t.copy(), orientation=rows[:, 1:5].copy(), error=rows[:, 5:9].copy(),
+        tilt=rows[:, 9].copy(), error_angles=rows[:, 10:13].copy(),
+        latitude=rows[:, 13].copy(), longitude=rows[:, 14].copy(),
+        norm_error=rows[:, 15].copy())
+
+
+def _first_bad_sample(t, vel, acc, pos) -> int:
+    """Index of the first sample :meth:`Simulator.step` would reject as input (N if none)."""
+    bad = ~np.isfinite(t) | ~np.all(np.isfinite(vel), axis=1)
+    bad[1:] |= ~(t[1:] > t[:-1])
+    if acc is not None:
+        bad |= ~np.all(np.isfinite(acc), axis=1)
+    if pos is not None:
+        given = ~np.isnan(pos[:, 0])
+        bad |= given & (~np.all(np.isfinite(pos), axis=1) | (np.abs(pos[:, 0]) > 90.0))
+    hits = np.flatnonzero(bad)
+    return int(hits[0]) if hits.size else t.shape[0]
+
+
+def _checked_sample(t, velocity_enu, acceleration_enu, position, t_last):
+    """The reference input checks of :meth:`Simulator.step`: (t, v (2,), a (2,) or None)."""
+    t = float(t)
+    v = _finite_vector('velocity_enu', velocity_enu)[:2]
+    a = None if acceleration_enu is None else \
+        _finite_vector('acceleration_enu', acceleration_enu)[:2]
+    if position is not None:
+        lat_deg, lon_deg = (float(x) for x in position)
+        if not (math.isfinite(lat_deg) and math.isfinite(lon_deg)) or abs(lat_deg) > 90.0:
+            raise ValueError(f'position must be finite (lat, lon) degrees, got {position!r}')
+    if not math.isfinite(t):
+        raise ValueError(f'sample time must be finite, got {t!r}')
+    if t_last is not None and t <= t_last:
+        raise ValueError(f'sample time {t!r} s does not increase (previous {t_last!r} s)')
+    return t, v, a
+
+
+def _fast_sample(t, velocity_enu, acceleration_enu, position, t_last):
+    """Kernel arguments for plain, valid input; None sends the sample to the reference checks.
+
+    Returns (t, ve, vn, has_a, ae, an, has_pos, lat, lon).
+    """
+    isfinite = math.isfinite
+    try:
+        if type(velocity_enu) is np.ndarray and velocity_enu.shape != (3,):
+            return None
+        ve, vn, vu = velocity_enu
+        t, ve, vn, vu = float(t), float(ve), float(vn), float(vu)
+        if not (isfinite(t) and isfinite(ve) and isfinite(vn) and isfinite(vu)):
+            return None
+        if t_last is not None and not t > t_last:
+            return None
+        ae = an = 0.0
+        has_a = acceleration_enu is not None
+        if has_a:
+            if type(acceleration_enu) is np.ndarray and acceleration_enu.shape != (3,):
+                return None
+            ae, an, au = acceleration_enu
+            ae, an, au = float(ae), float(an), float(au)
+            if not (isfinite(ae) and isfinite(an) and isfinite(au)):
+                return None
+        lat = lon = 0.0
+        has_pos = position is not None
+        if has_pos:
+            lat, lon = position
+            lat, lon = float(lat), float(lon)
+            if not (isfinite(lat) and isfinite(lon)) or abs(lat) > 90.0:
+                return None
+    except (TypeError, ValueError):
+        return None
+    return t, ve, vn, has_a, ae, an, has_pos, lat, lon
 
 
 def _collect(states: list[PlatformState]) -> SimulationResult:

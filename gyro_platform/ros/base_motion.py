@@ -55,8 +55,12 @@ BASE_MOTION_PARAMETERS: tuple[ParamSpec, ...] = (
        'schuler_circulation: sine of the angular radius of the circle (Zhbanov §5).',
        low=0.0, high=1.0, open_low=True, structural=True),
     _P('wait_for_subscribers', 'int', 0, '-',
-       'Before the first sample, wait (up to 30 s) until base/velocity has this many '
+       'Before the first sample, wait (up to 30 s) until every sample topic has this many '
        'subscribers.', low=0, high=1000, structural=True),
+    _P('settle_time', 'float', 1.0, 's',
+       'After wait_for_subscribers is met, wait this long (wall) so that the subscribers, '
+       'too, have discovered these publishers: best-effort readers drop samples of writers '
+       'they have not matched yet.', low=0.0, high=60.0, structural=True),
     _P('frame_id', 'str', 'enu', '-', 'header.frame_id of the velocity and acceleration.',
        structural=True),
     CORE_BY_NAME['earth_radius'], CORE_BY_NAME['gravity'],
@@ -99,16 +103,23 @@ class BaseMotionNode(Node):
                           if self.values['publish_clock'] else None)
         self.published = 0
 
+    def _matched(self) -> int:
+        """Subscribers matched on every sample topic (the least of them)."""
+        pubs = [p for p in (self.pub_velocity, self.pub_acceleration, self.pub_fix) if p]
+        return min(p.get_subscription_count() for p in pubs)
+
     def _wait_for_subscribers(self) -> None:
         wanted = self.values['wait_for_subscribers']
         deadline = time.monotonic() + SUBSCRIBER_WAIT_S
-        while (wanted and rclpy.ok() and self.pub_velocity.get_subscription_count() < wanted
-               and time.monotonic() < deadline):
+        while wanted and rclpy.ok() and self._matched() < wanted and time.monotonic() < deadline:
             time.sleep(0.02)
-        if wanted and self.pub_velocity.get_subscription_count() < wanted:
+        if wanted and self._matched() < wanted:
             self.get_logger().warning(
-                f'only {self.pub_velocity.get_subscription_count()} of {wanted} subscribers '
-                f'after {SUBSCRIBER_WAIT_S:.0f} s; publishing anyway')
+                f'only {self._matched()} of {wanted} subscribers after '
+                f'{SUBSCRIBER_WAIT_S:.0f} s; publishing anyway')
+        settle_end = time.monotonic() + (self.values['settle_time'] if wanted else 0.0)
+        while rclpy.ok() and time.monotonic() < settle_end:
+            time.sleep(0.02)
 
     def publish_sample(self, k: int) -> None:
         """Publish sample k (scenario time k / rate)."""

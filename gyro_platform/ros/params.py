@@ -21,24 +21,26 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterException
 
+from gyro_platform.core.input_gate import GateLimits
 from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError, ParamSpec
 
 _P = ParamSpec
+_GATE = GateLimits()  # the gate's defaults are the node's: live and replay agree
 NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
     _P('frame_id', 'str', 'enu', '-',
        'header.frame_id of platform/orientation, platform/error and platform/tilt: the local '
        'east-north-up frame at the pivot (REP 103).'),
-    _P('max_speed', 'float', 3000.0, 'm/s',
+    _P('max_speed', 'float', _GATE.max_speed, 'm/s',
        'A base/velocity sample faster than this is rejected (counted as rejected_speed).',
        low=0.0, high=1e6, open_low=True, structural=True),
-    _P('max_acceleration', 'float', 500.0, 'm/s^2',
+    _P('max_acceleration', 'float', _GATE.max_acceleration, 'm/s^2',
        'A base/acceleration sample larger than this is rejected (rejected_acceleration).',
        low=0.0, high=1e7, open_low=True, structural=True),
-    _P('max_gap', 'float', 1.0, 's',
+    _P('max_gap', 'float', _GATE.max_gap, 's',
        'A time step between accepted samples longer than this is a gap: counted and warned '
        'about (see docs/ros_node.md for what the simulator does across it).',
        low=0.0, high=1e9, open_low=True, structural=True),
-    _P('reset_threshold', 'float', 1.0, 's',
+    _P('reset_threshold', 'float', _GATE.reset_threshold, 's',
        'A stamp that goes back by more than this (a looping bag) resets the simulation with a '
        'warning; smaller backward steps are rejected.', low=0.0, high=1e9, open_low=True,
        structural=True),
@@ -152,9 +154,8 @@ def gate_limit_values(values: dict[str, Any]) -> dict[str, float]:
     return {name: float(values[name]) for name in GATE_NAMES}
 
 
-def gate_limits(values: dict[str, Any]):
+def gate_limits(values: dict[str, Any]) -> GateLimits:
     """``GateLimits`` for the core's ``InputGate`` from the node's parameter values."""
-    from gyro_platform.core.input_gate import GateLimits
     return GateLimits(**gate_limit_values(values))
 
 

@@ -1,0 +1,153 @@
+"""Replay throughput and memory: a one-hour 100 Hz base-motion bag, end to end.
+
+Prints, side by side:
+
+* the time merely to decode the bag with mcap-ros2-support (the floor of any Python reader);
+* ``gyro_platform.replay.replay`` end to end with the real core Simulator;
+* the same with a trivial STAND-IN simulator (bench only, clearly labelled): the per-sample
+  overhead of reading, gating, building and writing messages, i.e. the ceiling a compiled
+  simulator could reach;
+* peak RSS of each run (each in a fresh child process) for a 10-minute and a 60-minute bag,
+  to show memory is flat in the bag's length.
+
+``BENCH_REPLAY_MINUTES`` (default 60) scales the long bag, for a quick look.
+"""
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+
+RATE_HZ = 100.0
+
+
+def make_bag(path: str, minutes: float) -> int:
+    """Write a base-motion bag: velocity + acceleration at 100 Hz; returns samples per topic."""
+    import math
+    from geometry_msgs.msg import AccelStamped, TwistStamped
+    from rclpy.qos import qos_profile_sensor_data
+    from gyro_platform.bag.writer import BagWriter
+    n = int(minutes * 60 * RATE_HZ)
+    v, a = TwistStamped(), AccelStamped()
+    v.header.frame_id = a.header.frame_id = 'enu'
+    with BagWriter(path) as w:
+        w.add_topic('/base/velocity', 'geometry_msgs/msg/TwistStamped', qos_profile_sensor_data)
+        w.add_topic('/base/acceleration', 'geometry_msgs/msg/AccelStamped',
+                    qos_profile_sensor_data)
+        for i in range(n):
+            ns = 1_700_000_000_000_000_000 + i * 10_000_000
+            t = i / RATE_HZ
+            sec, nsec = divmod(ns, 1_000_000_000)
+            v.header.stamp.sec = a.header.stamp.sec = sec
+            v.header.stamp.nanosec = a.header.stamp.nanosec = nsec
+            w_turn = 2 * math.pi / 600.0      # a 10-minute circle at 15 m/s
+            v.twist.linear.x = 15.0 * math.cos(w_turn * t)
+            v.twist.linear.y = 15.0 * math.sin(w_turn * t)
+            a.accel.linear.x = -15.0 * w_turn * math.sin(w_turn * t)
+            a.accel.linear.y = 15.0 * w_turn * math.cos(w_turn * t)
+            w.write('/base/velocity', v, ns)
+            w.write('/base/acceleration', a, ns)
+    return n
+
+
+class StandInSimulator:
+    """BENCH ONLY: returns a constant state, to measure everything but the physics."""
+
+    def __init__(self):
+        import numpy as np
+        from gyro_platform import PlatformState
+        self.state = PlatformState(
+            t=0.0, orientation=np.array([1.0, 0.0, 0.0, 0.0]),
+            error=np.array([1.0, 0.0, 0.0, 0.0]), tilt=0.0, error_angles=np.zeros(3),
+            latitude=0.0, longitude=0.0, norm_error=0.0, substeps=1, step=0.01)
+
+    def reset(self):
+        pass
+
+    def step(self, t, velocity_enu, acceleration_enu=None, position=None):
+        self.state.t = t
+        return self.state
+
+
+def child(kind: str, bag: str, out: str) -> None:
+    """Run one measurement in this (fresh) process; print JSON with seconds and peak RSS."""
+    # imports (rclpy, numpy, mcap) are not part of the measured time
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    import gyro_platform.replay  # noqa: F401
+    from gyro_platform.ros import messages  # noqa: F401
+    import gyro_platform.core.pipeline  # noqa: F401
+    t0 = time.perf_counter()
+    if kind == 'decode':
+        n = 0
+        files = sorted(os.path.join(bag, f) for f in os.listdir(bag) if f.endswith('.mcap'))
+        for file in files:
+            with open(file, 'rb') as f:
+                for _ in make_reader(f, decoder_factories=[DecoderFactory()]) \
+                        .iter_decoded_messages():
+                    n += 1
+    else:
+        from gyro_platform.replay import replay
+        sim = StandInSimulator() if kind == 'standin' else None
+        summary = replay(bag, out, {}, progress=False, simulator=sim)
+        n = summary.input_samples
+    wall = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # KiB -> MiB
+    print(json.dumps({'n': n, 'wall_s': wall, 'peak_rss_mib': rss}))
+
+
+def _run_child(kind: str, bag: str, out: str) -> dict:
+    proc = subprocess.run([sys.executable, os.path.abspath(__file__), '--child', kind, bag,
+                           out], capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f'{kind} on {bag} failed:\n{proc.stderr}')
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    """Generate the bags, run every measurement, print a table."""
+    minutes = float(os.environ.get('BENCH_REPLAY_MINUTES', '60'))
+    with tempfile.TemporaryDirectory(prefix='bench_replay_') as tmp:
+        bags = {}
+        for m in sorted({min(10.0, minutes), minutes}):
+            label = f'{m:g} min'
+            path = os.path.join(tmp, f'base_{m:g}min')
+            if True:
+                t0 = time.perf_counter()
+                n = make_bag(path, m)
+                dt = time.perf_counter() - t0
+                size = sum(os.path.getsize(os.path.join(path, f)) for f in os.listdir(path))
+                print(f'bag {label}: {n} velocity + {n} acceleration samples written in '
+                      f'{dt:.1f} s ({2 * n / dt:,.0f} msgs/s, BagWriter incl. rclpy '
+                      f'serialization), {size / 2**20:.1f} MiB')
+            bags[label] = path
+        rows = []
+        runs = [('decode', 'decode only (mcap-ros2-support)'),
+                ('standin', 'replay, STAND-IN simulator (overhead ceiling)'),
+                ('real', 'replay, core Simulator (numpy)')]
+        for label, path in bags.items():
+            for kind, name in runs:
+                out = os.path.join(tmp, f'out_{kind}_{os.path.basename(path)}')
+                r = _run_child(kind, path, out)
+                rows.append((label, name, r))
+        print()
+        print(f"{'bag':<8} {'run':<48} {'input samples':>13} {'wall s':>8} "
+              f"{'samples/s':>11} {'x real time':>11} {'µs/sample':>9} {'peak RSS MiB':>12}")
+        for label, name, r in rows:
+            rate = r['n'] / r['wall_s']
+            realtime = (r['n'] / 2 / RATE_HZ) / r['wall_s']
+            print(f"{label:<8} {name:<48} {r['n']:>13,} {r['wall_s']:>8.2f} {rate:>11,.0f} "
+                  f"{realtime:>11,.0f} {1e6 / rate:>9.2f} {r['peak_rss_mib']:>12.1f}")
+        print('input samples = velocity + acceleration messages (2 per 10 ms step); '
+              '"x real time" = bag duration / wall time; decode-only counts messages decoded.')
+
+
+if __name__ == '__main__':
+    if len(sys.argv) == 5 and sys.argv[1] == '--child':
+        child(*sys.argv[2:])
+    else:
+        main()

@@ -1,0 +1,31 @@
+# gyro_platform_node parameters: schuler_pendulum.
+# Schuler-tuned pendulum: I1 = pendulosity * earth_radius, r = spin_rate.
+# Unperturbable by any horizontal motion of the pivot (C§6).
+#
+# Load with: gyro_platform_node --ros-args --params-file config/schuler_pendulum.yaml
+# The key is the node name; after remapping it (-r __node:=other) write that name or '/**'.
+# Every parameter, its unit and range: docs/ros_node.md. Omitted ones take their defaults.
+gyro_platform_node:
+  ros__parameters:
+    system: schuler_pendulum
+    reference_trihedron: azimuth_free
+    earth_radius: 6371000.0    # m
+    gravity: 9.81              # m/s^2
+    earth_rate: 7.292115e-5    # rad/s (0 = the papers' non-rotating sphere)
+    initial_latitude: 0.0      # deg
+    initial_longitude: 0.0     # deg
+    initial_error: [0.0, 0.0, 0.0]       # rad, rotation vector ideal -> actual
+    initial_error_rate: [0.0, 0.0, 0.0]  # rad/s
+    pendulosity: 1.0           # kg*m, l*m
+    polar_inertia: 0.0         # kg*m^2, 0 = I1 (a spherical body)
+    spin_rate: 0.0             # rad/s
+    max_step: 0.01             # s
+    # --- the node (docs/ros_node.md) ---
+    frame_id: enu
+    max_speed: 1000.0          # m/s, faster velocity samples are rejected
+    max_acceleration: 200.0    # m/s^2, larger acceleration samples are rejected
+    max_gap: 1.0               # s, longer steps are bridged and warned about
+    reset_threshold: 1.0       # s, a stamp going back further resets the simulation
+    diagnostics_period: 1.0    # s of wall time
+    record: false
+    bag_path: ''               # '' = bags/gyro_platform_<YYYYmmdd-HHMMSS> in the cwd

@@ -1,0 +1,136 @@
+"""``recorder``: record the given topics into a rosbag2 MCAP bag.
+
+Usage::
+
+    recorder -t /base/velocity -t /platform/tilt -o bags/run1 [--ros-args -p use_sim_time:=true]
+
+or with the ``topics`` (string array) and ``bag_path`` parameters.  Types and offered QoS are
+discovered from the graph; a topic with no publisher yet is picked up as soon as one appears.
+Messages are stored as received (CDR, no re-serialization) with the node clock as log time
+(sim time when ``use_sim_time`` is on).  SIGINT and SIGTERM finalize the bag; after SIGKILL at
+most about ``flush_period`` s is lost (``gyro-platform bag repair`` rebuilds the file).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from gyro_platform.bag.schemas import message_class, SchemaError
+from gyro_platform.bag.writer import BagExistsError, BagWriteError, BagWriter
+
+
+def subscription_qos(offered: list) -> QoSProfile:
+    """A QoS that matches every offered profile: best effort if any publisher is, etc."""
+    qos = QoSProfile(depth=1000)
+    if any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in offered):
+        qos.reliability = ReliabilityPolicy.BEST_EFFORT
+    if offered and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered):
+        qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    return qos
+
+
+class Recorder(Node):
+    """Subscribes raw to each requested topic once its type is known and writes the bag."""
+
+    def __init__(self, topics: list[str] | None = None, bag_path: str | None = None):
+        super().__init__('recorder')
+        self.declare_parameter('topics', [''])
+        self.declare_parameter('bag_path', '')
+        self.declare_parameter('flush_period', 0.5)
+        if not topics:
+            topics = [t for t in self.get_parameter('topics').value if t]
+        bag_path = bag_path or self.get_parameter('bag_path').value or \
+            time.strftime('bags/recording_%Y%m%d-%H%M%S')
+        if not topics:
+            raise ValueError('no topics to record: give -t TOPIC or the topics parameter')
+        self.wanted = [t if t.startswith('/') else '/' + t for t in topics]
+        period = float(self.get_parameter('flush_period').value)
+        self.writer = BagWriter(bag_path, flush_period_s=period)
+        self._subs = {}
+        self._reported_failure = False
+        self.get_logger().info(f"recording {', '.join(self.wanted)} into {self.writer.bag_dir}")
+        self._discover()
+        self.create_timer(period, self._tick)
+
+    def _discover(self) -> None:
+        types = dict(self.get_topic_names_and_types())
+        for topic in self.wanted:
+            if topic in self._subs or topic not in types:
+                continue
+            msg_type = types[topic][0]
+            try:
+                cls = message_class(msg_type)
+            except SchemaError as err:
+                self.get_logger().error(f'{topic}: {err}')
+                self._subs[topic] = None
+                continue
+            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+            self.writer.add_topic(topic, msg_type, offered or None)
+            self._subs[topic] = self.create_subscription(
+                cls, topic, self._callback(topic), subscription_qos(offered), raw=True)
+            self.get_logger().info(f'recording {topic} ({msg_type})')
+
+    def _callback(self, topic: str):
+        writer, clock = self.writer, self.get_clock()
+
+        def store(data: bytes) -> None:
+            writer.write(topic, data, clock.now().nanoseconds)
+        return store
+
+    def _tick(self) -> None:
+        self.writer.flush()
+        if len(self._subs) < len(self.wanted):
+            self._discover()
+        if self.writer.failed and not self._reported_failure:
+            self._reported_failure = True
+            self.get_logger().error(f'{self.writer.error} ({self.writer.dropped} dropped)')
+
+    def close(self) -> None:
+        """Finalize the bag and log what was stored."""
+        self.writer.close()
+        if self.writer.failed:
+            self.get_logger().error(f'{self.writer.error}; {self.writer.dropped} messages '
+                                    'dropped')
+        else:
+            self.get_logger().info(f'bag closed: {self.writer.written} messages in '
+                                   f'{self.writer.bag_dir}')
+
+
+def main(argv=None) -> int:
+    """Console script ``recorder``."""
+    argv = sys.argv if argv is None else argv
+    ros_args = rclpy.utilities.remove_ros_args(argv)
+    parser = argparse.ArgumentParser(prog='recorder', description=__doc__.split('\n\n')[0])
+    parser.add_argument('-t', '--topic', action='append', default=[], help='topic to record '
+                        '(repeat for several); default: the topics parameter')
+    parser.add_argument('-o', '--output', default=None,
+                        help='bag folder to create (default: bag_path parameter, else '
+                             'bags/recording_<time>)')
+    args = parser.parse_args(ros_args[1:])
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = Recorder(args.topic, args.output)
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (BagExistsError, BagWriteError, ValueError) as err:
+        print(f'recorder: error: {err}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

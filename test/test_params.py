@@ -1,0 +1,153 @@
+"""The node's parameter table, descriptors and the config/*.yaml params files (in-process rclpy)."""
+import glob
+import math
+import os
+
+import numpy as np
+import pytest
+import rclpy
+from rcl_interfaces.msg import ParameterType
+import yaml
+
+from gyro_platform import ParameterError, simulate
+from gyro_platform.core.input_gate import GateLimits
+from gyro_platform.core.parameters import CORE_PARAMETERS, SYSTEMS
+from gyro_platform.core.scenarios import make_scenario, sample_scenario
+from gyro_platform.ros.node import GyroPlatformNode, NODE_NAME
+from gyro_platform.ros.params import (core_params, descriptor, gate_limits, NODE_BY_NAME,
+                                      NODE_PARAMETERS)
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CONFIGS = sorted(glob.glob(os.path.join(REPO, 'config', '*.yaml')))
+
+
+@pytest.fixture(scope='module')
+def context(ros_domain_id):
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain_id)
+    yield ctx
+    ctx.try_shutdown()
+
+
+def make_node(context, *ros_args):
+    return GyroPlatformNode(context=context, cli_args=['--ros-args', *ros_args])
+
+
+def test_every_core_parameter_has_a_descriptor_with_unit_range_and_read_only():
+    names = [s.name for s in NODE_PARAMETERS]
+    assert len(names) == len(set(names))
+    for spec in CORE_PARAMETERS:
+        assert spec.name in NODE_BY_NAME
+        d = descriptor(spec)
+        assert d.name == spec.name
+        assert f'Unit: {spec.unit}.' in d.description
+        assert d.read_only == spec.structural
+        if spec.kind == 'float':
+            assert d.type == ParameterType.PARAMETER_DOUBLE
+            (r,) = d.floating_point_range
+            assert r.from_value == spec.low and r.to_value == spec.high
+        if spec.kind == 'vector3':
+            assert d.type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert descriptor(NODE_BY_NAME['system']).read_only
+    assert descriptor(NODE_BY_NAME['reference_trihedron']).read_only
+    assert not descriptor(NODE_BY_NAME['frame_id']).read_only
+
+
+def test_node_defaults_are_the_gate_defaults():
+    assert gate_limits({s.name: s.default for s in NODE_PARAMETERS}) == GateLimits()
+
+
+def test_one_params_file_per_system():
+    assert sorted(os.path.basename(f)[:-5] for f in CONFIGS) == sorted(SYSTEMS)
+
+
+@pytest.mark.parametrize('path', CONFIGS, ids=os.path.basename)
+def test_params_file_is_valid_and_simulates(path):
+    with open(path) as f:
+        doc = yaml.safe_load(f)
+    assert list(doc) == [NODE_NAME]
+    given = doc[NODE_NAME]['ros__parameters']
+    unknown = set(given) - set(NODE_BY_NAME)
+    assert not unknown, f'unknown parameters {unknown}'
+    values = {s.name: s.check(given.get(s.name, s.default)) for s in NODE_PARAMETERS}
+    assert values['system'] == os.path.basename(path)[:-5]
+    # A few seconds of a turn: the file describes a system the core accepts and integrates.
+    s = sample_scenario(make_scenario('circle'), np.arange(0.0, 2.0, 0.05))
+    result = simulate(core_params(values), s['t'], s['velocity'], s['acceleration'])
+    assert np.all(np.isfinite(result.orientation))
+    assert np.allclose(np.linalg.norm(result.orientation, axis=1), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('path', CONFIGS, ids=os.path.basename)
+def test_node_loads_params_file(context, path):
+    node = make_node(context, '--params-file', path)
+    try:
+        system = os.path.basename(path)[:-5]
+        assert node.get_parameter('system').value == system
+        assert node.values['system'] == system
+        with open(path) as f:
+            given = yaml.safe_load(f)[NODE_NAME]['ros__parameters']
+        for name, value in given.items():
+            got = node.get_parameter(name).value
+            if isinstance(value, list):
+                assert list(got) == [float(v) for v in value], name
+            else:
+                assert got == value, name
+    finally:
+        node.destroy_node()
+
+
+def test_integer_for_float_parameter_is_accepted(context):
+    node = make_node(context, '-p', 'max_step:=1', '-p', 'initial_error:=[0, 0, 1]')
+    try:
+        assert node.get_parameter('max_step').type_ == rclpy.Parameter.Type.DOUBLE
+        assert node.get_parameter('max_step').value == 1.0
+        assert list(node.get_parameter('initial_error').value) == [0.0, 0.0, 1.0]
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('args, name', [
+    (('-p', 'max_step:=-0.5'), 'max_step'),
+    (('-p', 'system:=pendulum'), 'system'),
+    (('-p', 'max_speed:=fast'), 'max_speed'),
+    (('-p', 'initial_error:=[0.0, 1.0]'), 'initial_error'),
+    (('-p', 'pendulosity:=-1.0'), 'pendulosity'),  # the core's cross-check (not a range)
+])
+def test_invalid_parameter_raises_one_line_naming_it(context, args, name):
+    with pytest.raises(ParameterError) as err:
+        make_node(context, *args).destroy_node()
+    text = str(err.value)
+    assert '\n' not in text
+    assert f"'{name}'" in text
+    assert err.value.name == name
+
+
+def test_read_only_parameters_refuse_changes_frame_id_accepts(context):
+    node = make_node(context)
+    try:
+        result = node.set_parameters([rclpy.Parameter('max_step', value=0.5)])[0]
+        assert not result.successful
+        assert node.get_parameter('max_step').value == 0.01
+        assert node.set_parameters([rclpy.Parameter('frame_id', value='map')])[0].successful
+        assert node.frame_id == 'map'
+        assert not node.set_parameters([rclpy.Parameter('frame_id', value='')])[0].successful
+        assert node.frame_id == 'map'
+    finally:
+        node.destroy_node()
+
+
+def test_unknown_parameter_is_reported(context):
+    from gyro_platform.ros.params import unknown_overrides
+    node = make_node(context, '-p', 'max_stepp:=0.1')
+    try:
+        assert unknown_overrides(node) == ['max_stepp']
+    finally:
+        node.destroy_node()
+
+
+def test_descriptor_ranges_hold_the_core_limits():
+    for spec in NODE_PARAMETERS:
+        if spec.kind == 'float' and spec.low is not None:
+            (r,) = descriptor(spec).floating_point_range
+            assert math.isfinite(r.from_value) and r.from_value == spec.low

@@ -1,0 +1,102 @@
+"""The replay equals the live node: the same bag's velocity samples published to
+``gyro_platform_node`` give the same outputs as ``gyro-platform replay``, within 1e-12."""
+import os
+import zlib
+
+from geometry_msgs.msg import QuaternionStamped, TwistStamped, Vector3Stamped
+import numpy as np
+import pytest
+from rclpy.qos import qos_profile_sensor_data
+
+from conftest import node_matched, wait_for
+from gyro_platform.bag.reader import BagReader
+from gyro_platform.bag.writer import BagWriter
+from gyro_platform.replay import load_params_file, replay
+
+N = 300
+PARAMS = """gyro_platform_node:
+  ros__parameters:
+    system: schuler_pendulum
+    initial_latitude: 45.0
+    initial_error: [2.0e-4, -1.0e-4, 5.0e-5]
+    frame_id: enu
+"""
+
+
+@pytest.fixture(scope='module')
+def ros_domain_id():
+    # the bag tests' range is 150..199 (the node tests use 100..149)
+    return 150 + (os.getpid() * 7 + zlib.crc32(__name__.encode())) % 50
+
+
+def velocity_bag(path):
+    """N TwistStamped samples at 100 Hz, epoch-sized stamps, a turning, accelerating base."""
+    with BagWriter(path) as w:
+        w.add_topic('/base/velocity', 'geometry_msgs/msg/TwistStamped', qos_profile_sensor_data)
+        for i in range(N):
+            ns = 1_700_000_000_000_000_000 + i * 10_000_000
+            t = i * 0.01
+            m = TwistStamped()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+            m.header.frame_id = 'enu'
+            m.twist.linear.x = 20.0 * np.cos(0.3 * t) + 0.5 * t
+            m.twist.linear.y = 20.0 * np.sin(0.3 * t)
+            w.write('/base/velocity', m, ns)
+    return path
+
+
+def as_rows(msgs):
+    rows = []
+    for m in msgs:
+        stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        body = m.quaternion if hasattr(m, 'quaternion') else m.vector
+        comps = [body.x, body.y, body.z] + ([body.w] if hasattr(body, 'w') else [])
+        rows.append([stamp] + comps)
+    return rows
+
+
+def test_replay_equals_live_node(tmp_path, ros, launch):
+    bag = velocity_bag(tmp_path / 'input')
+    params = tmp_path / 'params.yaml'
+    params.write_text(PARAMS)
+
+    outputs = {name: ros.collect(cls, name) for name, cls in (
+        ('/platform/orientation', QuaternionStamped), ('/platform/error', QuaternionStamped),
+        ('/platform/tilt', Vector3Stamped))}
+    pub = ros.publisher(TwistStamped, '/base/velocity', qos_profile_sensor_data)
+    node = launch('gyro_platform_node', '--ros-args', '--params-file', str(params))
+    wait_for(lambda: node_matched(ros, [pub], [o.subscription for o in outputs.values()]),
+             30.0, 'the node to match our publisher and subscriptions')
+    msgs = [m for _, _, _, m in BagReader(bag).messages(['/base/velocity'])]
+    tilt = outputs['/platform/tilt']
+    for i, msg in enumerate(msgs):
+        # lock step: each sample's output comes back before the next is sent.  The input is
+        # best effort (sensor QoS), so a sample lost on the way is sent again; the outputs are
+        # reliable, so a sample that was processed is never sent twice.
+        for _attempt in range(20):
+            pub.publish(msg)
+            try:
+                wait_for(lambda: len(tilt) > i, 0.5, f'the output of sample {i}')
+                break
+            except AssertionError:
+                continue
+        assert len(tilt) == i + 1, f'sample {i} got no output\n' + node.logs()
+    wait_for(lambda: all(len(o) >= N for o in outputs.values()), 30.0,
+             f'{N} outputs on each topic from the node\n' + node.logs())
+    node.stop()
+
+    out = tmp_path / 'replayed'
+    replay(bag, out, load_params_file(params), progress=False)
+    replayed = {}
+    for topic, _, log_time, m in BagReader(out).messages(list(outputs)):
+        replayed.setdefault(topic, []).append(m)
+        assert log_time == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+    for topic, live in outputs.items():
+        a, b = np.array(as_rows(live), dtype=object), np.array(as_rows(replayed[topic]),
+                                                               dtype=object)
+        assert a.shape == b.shape == (N, 5 if 'tilt' not in topic else 4), topic
+        assert list(a[:, 0]) == list(b[:, 0]), f'{topic}: stamps differ'
+        diff = np.abs(a[:, 1:].astype(float) - b[:, 1:].astype(float)).max()
+        assert diff <= 1e-12, f'{topic}: live and replay differ by {diff:g}'
+    # and it is not trivially zero: the platform did move
+    assert np.abs(np.array(as_rows(replayed['/platform/tilt']))[:, 1:].astype(float)).max() > 1e-5
