@@ -25,6 +25,9 @@ $(VENV)/.deps: requirements.txt
 $(STAMP): $(VENV)/.deps $(SOURCES)
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
 	@rm -rf build *.egg-info
+	@# Compile the numba kernels into the installed package's cache once (about 15 s), so the
+	@# node, the CLI and the tests start warm.  After the install: reinstalling invalidates it.
+	cd /tmp && $(CURDIR)/$(PY) -c 'from gyro_platform.core.compiled import warm; warm()'
 	@touch $@
 
 test: $(STAMP)

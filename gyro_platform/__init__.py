@@ -5,9 +5,9 @@ bags in ``gyro_platform.bag``.
 """
 from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError  # noqa: F401
 
-try:  # the core modules land one by one; keep the package importable meanwhile
-    from gyro_platform.core.simulator import PlatformState, SimulationResult, Simulator, simulate  # noqa: F401
-except ImportError:  # pragma: no cover
-    pass
+from gyro_platform.core.simulator import (  # noqa: F401
+    PlatformState, SimulationResult, Simulator, simulate,
+)
+from gyro_platform.core.ensemble import EnsembleResult, simulate_ensemble  # noqa: F401
 
 __version__ = '0.1.0'

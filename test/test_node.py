@@ -31,6 +31,11 @@ RUN_S = 30.0        # a batch of outputs
 INS_CONFIG = os.path.join(REPO, 'config', 'ins_platform.yaml')
 
 
+def on_stamps(t):
+    """The float times the node sees for stamps made from t (rounded to whole ns)."""
+    return np.array([stamp_to_seconds(seconds_to_stamp(x)) for x in t])
+
+
 def defaults(**overrides):
     values = {s.name: s.default for s in NODE_PARAMETERS}
     values.update(overrides)
@@ -142,7 +147,8 @@ def test_outputs_match_simulate(launch, io, ros, executor, with_acceleration):
     node = launch('gyro_platform_node', *extra, '--ros-args', '--params-file', INS_CONFIG,
                   '-p', 'initial_error:=[1.0e-4, -2.0e-4, 3.0e-4]', '-p', 'initial_latitude:=45.0')
     io.wait_matched(node)
-    s = sample_scenario(make_scenario('ship', initial_latitude=45.0), np.arange(300) * 0.02)
+    s = sample_scenario(make_scenario('ship', initial_latitude=45.0),
+                        on_stamps(np.arange(300) * 0.02))
     for k in paced(ros, range(300)):
         if with_acceleration:
             io.send_acceleration(s['t'][k], s['acceleration'][k])
@@ -166,7 +172,7 @@ def test_outputs_match_simulate(launch, io, ros, executor, with_acceleration):
 def test_fix_replaces_dead_reckoned_position(launch, io, ros):
     node = launch('gyro_platform_node', '--ros-args', '-p', 'system:=ins_platform')
     io.wait_matched(node)
-    t = np.arange(50) * 0.05
+    t = on_stamps(np.arange(50) * 0.05)
     v = np.tile([30.0, 40.0, 0.0], (50, 1))
     for k in paced(ros, range(50)):
         if k == 20:
@@ -216,7 +222,7 @@ def test_bad_input_is_rejected_counted_and_state_stays_sane(launch, io, ros):
     assert {k: diag[k] for k in expected} == expected
     params = defaults(system='ins_platform', initial_error=[1.0e-3, 0.0, 0.0])
     for segment, first in ((segment1, 0), (segment2, len(segment1))):
-        t = np.array(segment)
+        t = on_stamps(segment)
         assert_outputs_match(io, simulate(params, t, np.tile(good, (len(t), 1))), first)
     assert len(io.orientation) == 10
     warned = [d for d in io.diagnostics if d.status[0].level == DiagnosticStatus.WARN]

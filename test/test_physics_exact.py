@@ -46,17 +46,16 @@ def _iv_and_ghc_errors(trihedron, max_step):
     base = {'reference_trihedron': trihedron, 'initial_latitude': -33.0, 'max_step': max_step,
             'pendulosity': 2.0}
     iv = simulate({**base, 'system': 'instrument_vertical'}, t, vel, acc)
-    sim = Simulator({**base, 'system': 'gyrohorizoncompass', 'angular_momentum': 1e6},
-                    backend='numpy')
+    sim = Simulator({**base, 'system': 'gyrohorizoncompass', 'angular_momentum': 1e6})
     worst_angle = worst_lam4 = 0.0
     for i in range(len(t)):
         state = sim.step(t[i], vel[i], acc[i])
         worst_angle = max(worst_angle, angle_to_identity(state.error[None])[0])
-        if sim._y is not None:
+        if sim.state_vector is not None:
             # v = |V|, the absolute speed: Earth-relative velocity plus U×P.
             lat = math.radians(state.latitude)
             speed = math.hypot(vel[i, 0] + 7.292115e-5 * R * math.cos(lat), vel[i, 1])
-            worst_lam4 = max(worst_lam4, abs(sim._y[4] / (2.0 * speed) - 1.0))
+            worst_lam4 = max(worst_lam4, abs(sim.state_vector[4] / (2.0 * speed) - 1.0))
     return angle_to_identity(iv.error).max(), np.abs(iv.error_angles[:, :2]).max(), \
         worst_angle, worst_lam4
 
@@ -109,13 +108,12 @@ def test_darboux_relative_equilibrium_kappa_rate_is_plus_r0(max_step):
     t, vel, acc = _heading_circle(3000.0, 1.0, speed, rate_h)
     lat0 = 20.0
     sim = Simulator({'system': 'schuler_pendulum', 'reference_trihedron': 'darboux',
-                     'earth_rate': 0.0, 'initial_latitude': lat0, 'max_step': max_step},
-                    backend='numpy')
+                     'earth_rate': 0.0, 'initial_latitude': lat0, 'max_step': max_step})
     lams = []
     for i in range(len(t)):
         sim.step(t[i], vel[i], acc[i])
         if i:
-            lams.append(sim._y[:4].copy())
+            lams.append(sim.state_vector[:4])
     lams = np.array(lams)
 
     def rhs(s, y):  # y = (φ, κ)
@@ -358,7 +356,7 @@ def _circulation_errors(system, trihedron, max_step):
               'initial_error_rate': list(basis @ (omega_actual - omega_ideal))}
     if system == 'instrument_vertical':
         params['initial_error'] = list(rotation_vector_between(up, basis @ n0))
-    sim = Simulator(params, backend='numpy')
+    sim = Simulator(params)
     worst = worst_lam4 = 0.0
     for i in range(len(t)):
         state = sim.step(t[i], vel[i], acc[i])
@@ -367,9 +365,9 @@ def _circulation_errors(system, trihedron, max_step):
         n1 = path(t[i])
         n_sim = enu_basis(n1).T @ quat.rotate(state.orientation, up)
         worst = max(worst, np.linalg.norm(n_sim - mirror(n1)))
-        if system == 'gyrohorizoncompass' and sim._y is not None:
+        if system == 'gyrohorizoncompass' and sim.state_vector is not None:
             speed = R * np.linalg.norm(derivatives(path, t[i], 2.0)[1]
                                        + np.cross(omega_earth, n1))
-            worst_lam4 = max(worst_lam4, abs(sim._y[4] / (1.5 * speed) - 1))
+            worst_lam4 = max(worst_lam4, abs(sim.state_vector[4] / (1.5 * speed) - 1))
     separation = max(np.linalg.norm(mirror(path(s)) - path(s)) for s in t[::100])
     return worst, worst_lam4, separation

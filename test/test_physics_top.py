@@ -19,15 +19,16 @@ PARAMS = {'system': 'lagrange_top', 'equatorial_inertia': I1, 'polar_inertia': I
 
 def run_top(max_step, duration):
     """(t, λ (N, 4), λ' (N, 4), the simulator) sampled every max_step."""
-    sim = Simulator({**PARAMS, 'max_step': max_step}, backend='numpy')
+    sim = Simulator({**PARAMS, 'max_step': max_step})
     t = np.arange(int(round(duration / max_step)) + 1) * max_step  # one RK4 step per sample
     lam, dlam = [], []
     zero = np.zeros(3)
     for s in t:
         sim.step(s, zero, zero)
-        if sim._y is not None:  # the numpy backend's state [Λ, Λ', ψ, φ, L]
-            lam.append(sim._y[:4].copy())
-            dlam.append(sim._y[4:8].copy())
+        y = sim.state_vector  # [Λ, Λ', ψ, φ, L]
+        if y is not None:
+            lam.append(y[:4])
+            dlam.append(y[4:8])
     return t[1:], np.array(lam), np.array(dlam), sim
 
 
@@ -38,7 +39,7 @@ def first_integral(lam, dlam):
 
 def nutation_period():
     """Period of u = cos θ from u'² = (1-u²)(e0 + βu) - (b - a'u)² (EQUATIONS.md §9 row 6)."""
-    sim = Simulator({**PARAMS, 'max_step': 0.01}, backend='numpy')
+    sim = Simulator({**PARAMS, 'max_step': 0.01})
     y0 = initial_state(sim)
     lam, dlam = y0[:4], y0[4:8]
     p, q, r = absolute_rate(lam, dlam, sim.dynamics.kinematics(0.0, y0, _Rest())[0])
@@ -77,12 +78,12 @@ class _Rest:
 
 def test_first_integral_conserved_over_100_nutation_periods():
     """h is constant to 1e-10 relative over 100 nutation periods (155 s), at max_step
-    0.0025 s and 0.00125 s (620 and 1240 steps a period); the drift falls by more than 2⁴ = 16
-    when the step halves (measured: about 2⁵, RK4's local order)."""
+    0.003 s and 0.0015 s (516 and 1032 steps a period); the drift falls by more than 12 when
+    the step halves (measured: about 2⁵ until round-off, ~1e-12 here, takes over)."""
     period, _, _ = nutation_period()
     assert 1.0 < period < 5.0
     drifts = []
-    for max_step in (0.0025, 0.00125):
+    for max_step in (0.003, 0.0015):
         _, lam, dlam, _ = run_top(max_step, 100 * period)
         h = first_integral(lam, dlam)
         drifts.append(np.abs(h / h[0] - 1).max())

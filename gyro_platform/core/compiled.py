@@ -23,13 +23,14 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit
 
 from gyro_platform.core.earth import POLAR_LIMIT_DEG
 from gyro_platform.core.trihedra import DARBOUX_MIN_SPEED
 
-# ---- configuration vector (float64), built by gyro_platform.core.fast.make_config
+# ---- configuration vector (float64), built by make_config
 C_TRI, C_NEED_D, C_FORM, C_SPIN, C_IDEAL, C_A, C_LMK, C_LM, C_R, C_G, C_U = range(11)
 C_SPIN_RATE, C_TWO_H, C_MAX_STEP, C_ERR, C_ERR_RATE, C_INV_R = 11, 12, 13, 14, 17, 20
 CFG_SIZE = 21
@@ -42,77 +43,30 @@ FORM_SECOND, FORM_GYROCOMPASS = 0, 1
 M_NH, M_T, M_V, M_APREV, M_HAS_APREV, M_Y_VALID, M_LAT0, M_LON0 = 0, 1, 5, 13, 15, 16, 17, 18
 M_ERRVAL, MEM_SIZE = 19, 20
 STATE_SIZE = 11
-# k1..k4, stage state, new state, times, velocities, Hermite coefficients, anchor
-WORK_ROWS = 10
-WORK_WIDTH = 13  # max(STATE_SIZE, KIN_SIZE)
-# ---- kinematics rows: what the attitude equations need at one RK4 stage
-K_P0, K_Q0, K_R0, K_DP0, K_DQ0, K_DR0, K_W1, K_W2, K_W3, K_CD, K_SD, K_R0D, K_DR0D = range(13)
-KIN_SIZE = 13
-STAGES = 5  # the four RK4 stages and the step's end (projection, outputs)
+# work rows: the new history's times and velocities (east, north interleaved)
+W_T, W_V, WORK_ROWS, WORK_WIDTH = 0, 1, 2, 8
+# ---- kinematics at the RK4 stages: (p0, q0, r0, p0', q0', r0', w1, w2, w3, cos ψ_d, sin ψ_d,
+# r0_d, r0_d') at the four stages and at the step's end
+KIN_SIZE, STAGES = 13, 5
 # ---- output vector of one sample
-O_T, O_ORI, O_ERR, O_TILT, O_ANG, O_LAT, O_LON, O_NORM, O_N, O_H = 0, 1, 5, 9, 10, 13, 14, 15, 16, 17
+O_T, O_ORI, O_ERR, O_TILT, O_ANG = 0, 1, 5, 9, 10
+O_LAT, O_LON, O_NORM, O_N, O_H = 13, 14, 15, 16, 17
 OUT_SIZE = 18
 
 # ---- status codes (the Python side turns them into the reference's exceptions)
 OK, ERR_POLE, ERR_SLOW, ERR_ANGULAR_MOMENTUM = 0, 1, 2, 3
-AFTER_COMMIT = 10
 
 # error_model='numpy': no zero-division branch on every '/' (a 2x difference here).
 jit = njit(cache=True, error_model='numpy')
 # Helpers that take arrays are inlined at the numba IR level: a call boundary costs the
-# reference counting of every array argument (atomic operations, ~100 ns a step here).
+# reference counting of every array argument (atomic operations, ~100 ns a step here).  The
+# others pass tuples, by value; the configuration too (:func:`config_tuple`).
 jit_inline = njit(cache=True, error_model='numpy', inline='always')
 
 POLAR_LIMIT = math.radians(POLAR_LIMIT_DEG)
 MIN_SPEED2 = DARBOUX_MIN_SPEED ** 2
 HISTORY = 4
 NAN = math.nan
-
-
-# =========================================================================== base motion
-@jit_inline
-def hermite(c, tau):
-    """(ve, vn, ve', vn', ve'', vn'') of the interval coefficients c = [c0e, c0n, ... c3n]."""
-    ve = c[0] + tau * (c[2] + tau * (c[4] + tau * c[6]))
-    vn = c[1] + tau * (c[3] + tau * (c[5] + tau * c[7]))
-    dve = c[2] + tau * (2.0 * c[4] + 3.0 * tau * c[6])
-    dvn = c[3] + tau * (2.0 * c[5] + 3.0 * tau * c[7])
-    ddve = 2.0 * c[4] + 6.0 * tau * c[6]
-    ddvn = 2.0 * c[5] + 6.0 * tau * c[7]
-    return ve, vn, dve, dvn, ddve, ddvn
-
-
-@jit_inline
-def hermite_coefficients(c, h, v0e, v0n, a0e, a0n, v1e, v1n, a1e, a1n):
-    """Fill c (8,) with the cubic through (v0, a0) and (v1, a1) over an interval of h s."""
-    che = (v1e - v0e) / h
-    chn = (v1n - v0n) / h
-    c[0], c[1], c[2], c[3] = v0e, v0n, a0e, a0n
-    c[4] = (3.0 * che - 2.0 * a0e - a1e) / h
-    c[5] = (3.0 * chn - 2.0 * a0n - a1n) / h
-    c[6] = (a0e + a1e - 2.0 * che) / (h * h)
-    c[7] = (a0n + a1n - 2.0 * chn) / (h * h)
-
-
-@jit_inline
-def derivative_at_last(times, values, count, component):
-    """Derivative at times[count-1] of the polynomial through the first ``count`` samples."""
-    n = count - 1
-    tn = times[n]
-    acc = 0.0
-    for m in range(n):
-        acc += 1.0 / (tn - times[m])
-    out = values[2 * n + component] * acc
-    for j in range(n):
-        num = 1.0
-        den = 1.0
-        for m in range(n + 1):
-            if m != j:
-                den *= times[j] - times[m]
-                if m != n:
-                    num *= tn - times[m]
-        out = out + values[2 * j + component] * (num / den)
-    return out
 
 
 # =========================================================================== kinematics
@@ -250,7 +204,6 @@ def spin(cfg, r0_d, dr0_d):
     return cfg[C_SPIN_RATE], 0.0
 
 
-# =========================================================================== equations
 @jit
 def rate_z_in_instrument(l0, l1, l2, l3, x, y, z):
     """(A v)_z: the third instrument component of a vector v given in reference axes."""
@@ -307,7 +260,8 @@ def accel_second_order(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0, dp0, dq0, dr0
 
 @jit
 def rates_gyrocompass(l0, l1, l2, l3, lam4, p0, q0, r0, w1, w2, w3, lm, R, g):
-    """(λ', λ4') of the gyrohorizoncompass C(2.1)-(2.2): p ≡ 0, q = λ4/(lm R), r = -M_x/λ4."""
+    """(λ', λ4') of the gyrohorizoncompass C(2.1)-(2.2): p ≡ 0, q = λ4/(lm R),
+    r = -M_x/λ4."""
     wg = w3 + g
     fx = ((l0 * l0 + l1 * l1 - l2 * l2 - l3 * l3) * w1 + 2.0 * (l1 * l2 + l0 * l3) * w2
           + 2.0 * (l1 * l3 - l0 * l2) * wg)
@@ -324,31 +278,6 @@ def rates_gyrocompass(l0, l1, l2, l3, lam4, p0, q0, r0, w1, w2, w3, lm, R, g):
             lm * fx)
 
 
-@jit_inline
-def kinematics_at(cfg, c, tau, y, anchor):
-    """:func:`kinematics` for the tail of y at tau s into the interval (Hermite coefficients
-    c); anchor = (ψ0, sin ψ0, cos ψ0, φ0, sin φ0, cos φ0) at the interval's start."""
-    ve, vn, dve, dvn, ddve, ddvn = hermite(c, tau)
-    s, co = sincos_near(y[9], anchor[3], anchor[4], anchor[5])
-    if cfg[C_TRI] == 0.0:
-        spf, cpf = sincos_near(y[8], anchor[0], anchor[1], anchor[2])
-    else:
-        spf, cpf = 0.0, 1.0
-    return kinematics(cfg, ve, vn, dve, dvn, ddve, ddvn, y[9], s, co, cpf, spf)
-
-
-@jit_inline
-def make_anchor(cfg, y, anchor):
-    """anchor = (ψ0, sin ψ0, cos ψ0, φ0, sin φ0, cos φ0, cos ψ0/2, sin ψ0/2) of y's tail."""
-    chf, shf = 1.0, 0.0
-    if cfg[C_TRI] == 0.0 or (cfg[C_IDEAL] == 0.0 and cfg[C_TRI] != 3.0):
-        chf, shf = math.cos(0.5 * y[8]), math.sin(0.5 * y[8])
-    anchor[0], anchor[1], anchor[2] = y[8], 2.0 * shf * chf, (chf - shf) * (chf + shf)
-    anchor[3], anchor[4], anchor[5] = y[9], math.sin(y[9]), math.cos(y[9])
-    anchor[6], anchor[7] = chf, shf
-
-
-# =========================================================================== quaternions
 @jit
 def from_rotation_vector(x, y, z):
     """exp(φ/2) of the rotation vector φ = (x, y, z), rad."""
@@ -371,50 +300,12 @@ def multiply(a0, a1, a2, a3, b0, b1, b2, b3):
 
 @jit
 def wrap(angle):
-    """Wrap to (-π, π]."""
+    """Wrap to (-π, π] (within 1 ulp of π of quaternion._wrap, which rounds via π)."""
+    if -math.pi < angle <= math.pi:
+        return angle
     return -((-angle + math.pi) % (2 * math.pi) - math.pi)
 
 
-@jit_inline
-def write_outputs(l0, l1, l2, l3, c, s, ci, si, lat, lon, out):
-    """Orientation, error, tilt, error angles and position (quaternion.swing_twist etc.).
-
-    (c, s) and (ci, si): cosine and sine of half the azimuths of the trihedron and of the
-    ideal frame.
-    """
-    o0, o1, o2, o3 = c * l0 - s * l3, c * l1 - s * l2, c * l2 + s * l1, c * l3 + s * l0
-    if o0 < 0.0:
-        o0, o1, o2, o3 = -o0, -o1, -o2, -o3
-    e0, e1, e2, e3 = ci * o0 + si * o3, ci * o1 + si * o2, ci * o2 - si * o1, ci * o3 - si * o0
-    if e0 < 0.0:
-        e0, e1, e2, e3 = -e0, -e1, -e2, -e3
-    out[O_ORI], out[O_ORI + 1], out[O_ORI + 2], out[O_ORI + 3] = o0, o1, o2, o3
-    out[O_ERR], out[O_ERR + 1], out[O_ERR + 2], out[O_ERR + 3] = e0, e1, e2, e3
-    out[O_TILT] = 2.0 * math.atan2(math.sqrt(o1 * o1 + o2 * o2), math.sqrt(o0 * o0 + o3 * o3))
-    # swing-twist of the error (e0 >= 0 already)
-    twist_norm = math.sqrt(e0 * e0 + e3 * e3)
-    if twist_norm > 0.0:
-        psi_t = 2.0 * math.atan2(e3, e0)
-        tc, ts = e0 / twist_norm, e3 / twist_norm
-    else:
-        psi_t = math.pi
-        tc, ts = 0.0, 1.0
-    # swing = e∘twist̄; its angle is the tilt (the ideal frame's z is up too)
-    sx = e1 * tc - e2 * ts
-    sy = e2 * tc + e1 * ts
-    sin_half = math.sqrt(sx * sx + sy * sy)
-    theta = out[O_TILT]
-    if sin_half > 1e-300:
-        out[O_ANG], out[O_ANG + 1] = theta * sx / sin_half, theta * sy / sin_half
-    else:
-        out[O_ANG], out[O_ANG + 1] = 2.0 * sx, 2.0 * sy
-    out[O_ANG + 2] = wrap(psi_t)
-    out[O_LAT] = math.degrees(lat)
-    lon_deg = math.degrees(lon)
-    out[O_LON] = -((-lon_deg + 180.0) % 360.0 - 180.0)
-
-
-# =========================================================================== one sample
 @jit
 def initial_attitude(cfg, ch, sh, chi, shi, r0, r0_d):
     """λ and the unprojected λ' from the ideal motion and the initial error (8 floats).
@@ -432,21 +323,300 @@ def initial_attitude(cfg, ch, sh, chi, shi, r0, r0_d):
     return lam[0], lam[1], lam[2], lam[3], 0.5 * d[0], 0.5 * d[1], 0.5 * d[2], 0.5 * d[3]
 
 
+@jit
+def substeps(interval, max_step):
+    """⌈interval/max_step⌉ (1e-9 slack), at least 1 (integrate.substeps)."""
+    return max(1, math.ceil(interval / max_step - 1e-9))
+
+
+# =========================================================================== configuration
 @jit_inline
-def initial_state(cfg, c, y, lat, lon):
-    """Fill y at the start of the first interval (tau = 0).  Returns (status, value)."""
-    for i in range(STATE_SIZE):
-        y[i] = 0.0
-    y[9], y[10] = lat, lon
-    ve, vn, dve, dvn, ddve, ddvn = hermite(c, 0.0)
+def config_tuple(cfg):
+    """The configuration vector as a tuple: passed by value, so calls cost no refcounting."""
+    return (cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5], cfg[6], cfg[7], cfg[8], cfg[9],
+            cfg[10], cfg[11], cfg[12], cfg[13], cfg[14], cfg[15], cfg[16], cfg[17], cfg[18],
+            cfg[19], cfg[20])
+
+
+# =========================================================================== base motion
+@jit
+def hermite(hc, tau):
+    """(ve, vn, ve', vn', ve'', vn'') at tau s into the interval; hc = (c0e, c0n, ... c3n)."""
+    ve = hc[0] + tau * (hc[2] + tau * (hc[4] + tau * hc[6]))
+    vn = hc[1] + tau * (hc[3] + tau * (hc[5] + tau * hc[7]))
+    dve = hc[2] + tau * (2.0 * hc[4] + 3.0 * tau * hc[6])
+    dvn = hc[3] + tau * (2.0 * hc[5] + 3.0 * tau * hc[7])
+    ddve = 2.0 * hc[4] + 6.0 * tau * hc[6]
+    ddvn = 2.0 * hc[5] + 6.0 * tau * hc[7]
+    return ve, vn, dve, dvn, ddve, ddvn
+
+
+@jit
+def hermite_coefficients(h, v0e, v0n, a0e, a0n, v1e, v1n, a1e, a1n):
+    """base_motion.HermiteInterval: the cubic through (v0, a0) and (v1, a1) over h s."""
+    inv_h = 1.0 / h
+    che = (v1e - v0e) * inv_h
+    chn = (v1n - v0n) * inv_h
+    return (v0e, v0n, a0e, a0n, (3.0 * che - 2.0 * a0e - a1e) * inv_h,
+            (3.0 * chn - 2.0 * a0n - a1n) * inv_h, (a0e + a1e - 2.0 * che) * (inv_h * inv_h),
+            (a0n + a1n - 2.0 * chn) * (inv_h * inv_h))
+
+
+@jit_inline
+def derivative_at_last(work, count, component):
+    """base_motion.derivative_at_last over the times work[W_T, :count] and the velocity
+    component ``component`` of work[W_V] (east, north interleaved)."""
+    n = count - 1
+    tn = work[W_T, n]
+    acc = 0.0
+    for m in range(n):
+        acc += 1.0 / (tn - work[W_T, m])
+    out = work[W_V, 2 * n + component] * acc
+    for j in range(n):
+        num = 1.0
+        den = 1.0
+        for m in range(n + 1):
+            if m != j:
+                den *= work[W_T, j] - work[W_T, m]
+                if m != n:
+                    num *= tn - work[W_T, m]
+        out = out + work[W_V, 2 * j + component] * (num / den)
+    return out
+
+
+@jit_inline
+def interval_motion(cfg, mem, work, t, ve, vn, has_a, ae, an):
+    """Simulator._advance's motion: history (into work), acceleration estimate, chord.
+
+    Returns (t_prev, count of the new history, ae, an, Hermite coefficients).
+    """
+    nh = int(mem[M_NH])
+    t_prev = mem[M_T + nh - 1]
+    v_prev_e, v_prev_n = mem[M_V + 2 * nh - 2], mem[M_V + 2 * nh - 1]
+    start = 1 if nh == HISTORY else 0
+    m = 0
+    for i in range(start, nh):
+        work[W_T, m] = mem[M_T + i]
+        work[W_V, 2 * m], work[W_V, 2 * m + 1] = mem[M_V + 2 * i], mem[M_V + 2 * i + 1]
+        m += 1
+    work[W_T, m] = t
+    work[W_V, 2 * m], work[W_V, 2 * m + 1] = ve, vn
+    m += 1
+    if not has_a:
+        ae = derivative_at_last(work, m, 0)
+        an = derivative_at_last(work, m, 1)
+    if mem[M_HAS_APREV] != 0.0:
+        a_prev_e, a_prev_n = mem[M_APREV], mem[M_APREV + 1]
+    else:  # first interval without a given acceleration: the chord
+        a_prev_e, a_prev_n = (ve - v_prev_e) / (t - t_prev), (vn - v_prev_n) / (t - t_prev)
+    hc = hermite_coefficients(t - t_prev, v_prev_e, v_prev_n, a_prev_e, a_prev_n, ve, vn,
+                              ae, an)
+    return t_prev, m, ae, an, hc
+
+
+@jit_inline
+def commit_history(mem, work, count, ae, an):
+    """Keep the new history (work rows W_T, W_V) and the acceleration at the last sample."""
+    for i in range(count):
+        mem[M_T + i] = work[W_T, i]
+        mem[M_V + 2 * i], mem[M_V + 2 * i + 1] = work[W_V, 2 * i], work[W_V, 2 * i + 1]
+    mem[M_NH] = count
+    mem[M_APREV], mem[M_APREV + 1], mem[M_HAS_APREV] = ae, an, 1.0
+
+
+# =========================================================================== the track
+@jit
+def make_anchor(cfg, psi, lat):
+    """(ψ0, sin ψ0, cos ψ0, φ0, sin φ0, cos φ0, cos ψ0/2, sin ψ0/2) at an interval's
+    start."""
+    chf, shf = 1.0, 0.0
+    if cfg[C_TRI] == 0.0 or (cfg[C_IDEAL] == 0.0 and cfg[C_TRI] != 3.0):
+        chf, shf = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    return (psi, 2.0 * shf * chf, (chf - shf) * (chf + shf), lat, math.sin(lat), math.cos(lat),
+            chf, shf)
+
+
+@jit
+def kinematics_at(cfg, hc, tau, psi_free, lat, anchor):
+    """:func:`kinematics` at tau s into the interval for the tail (ψ_free, φ)."""
+    ve, vn, dve, dvn, ddve, ddvn = hermite(hc, tau)
+    s, co = sincos_near(lat, anchor[3], anchor[4], anchor[5])
+    if cfg[C_TRI] == 0.0:
+        spf, cpf = sincos_near(psi_free, anchor[0], anchor[1], anchor[2])
+    else:
+        spf, cpf = 0.0, 1.0
+    return kinematics(cfg, ve, vn, dve, dvn, ddve, ddvn, lat, s, co, cpf, spf)
+
+
+@jit
+def attitude_kinematics(kin):
+    """The fields of a :func:`kinematics` tuple the attitude needs: (p0, q0, r0, p0', q0',
+    r0', w1, w2, w3, cos ψ_d, sin ψ_d, r0_d, r0_d')."""
+    return (kin[2], kin[3], kin[4], kin[5], kin[6], kin[7], kin[8], kin[9], kin[10], kin[11],
+            kin[12], kin[13], kin[14])
+
+
+NO_KIN = (NAN,) * 13
+
+
+@jit
+def track_step(cfg, hc, tau, h, tau_end, tail, anchor):
+    """One RK4 step of the tail (ψ_free, φ, L) and the kinematics at its stages.
+
+    The tail does not depend on the attitude, so its stages (and the kinematics there) are
+    computed first: the same numbers as the reference's joint RK4 step.  Returns (status,
+    value, new tail, (kinematics at the four stages and at tau_end for the new tail)).
+    """
+    y0, y1, y2 = tail
+    f = 0.5 * h
+    kin = kinematics_at(cfg, hc, tau, y0, y1, anchor)
+    if kin[0] != OK:
+        return kin[0], kin[1], tail, (NO_KIN, NO_KIN, NO_KIN, NO_KIN, NO_KIN)
+    a1, b1, c1 = kin[15], kin[16], kin[17]
+    k1 = attitude_kinematics(kin)
+    kin = kinematics_at(cfg, hc, tau + f, y0 + f * a1, y1 + f * b1, anchor)
+    if kin[0] != OK:
+        return kin[0], kin[1], tail, (NO_KIN, NO_KIN, NO_KIN, NO_KIN, NO_KIN)
+    a2, b2, c2 = kin[15], kin[16], kin[17]
+    k2 = attitude_kinematics(kin)
+    kin = kinematics_at(cfg, hc, tau + f, y0 + f * a2, y1 + f * b2, anchor)
+    if kin[0] != OK:
+        return kin[0], kin[1], tail, (NO_KIN, NO_KIN, NO_KIN, NO_KIN, NO_KIN)
+    a3, b3, c3 = kin[15], kin[16], kin[17]
+    k3 = attitude_kinematics(kin)
+    kin = kinematics_at(cfg, hc, tau + h, y0 + h * a3, y1 + h * b3, anchor)
+    if kin[0] != OK:
+        return kin[0], kin[1], tail, (NO_KIN, NO_KIN, NO_KIN, NO_KIN, NO_KIN)
+    a4, b4, c4 = kin[15], kin[16], kin[17]
+    k4 = attitude_kinematics(kin)
+    g = h / 6.0
+    new = (y0 + g * (a1 + 2.0 * a2 + 2.0 * a3 + a4), y1 + g * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+           y2 + g * (c1 + 2.0 * c2 + 2.0 * c3 + c4))
+    kin = kinematics_at(cfg, hc, tau_end, new[0], new[1], anchor)
+    if kin[0] != OK:
+        return kin[0], kin[1], tail, (NO_KIN, NO_KIN, NO_KIN, NO_KIN, NO_KIN)
+    return OK, 0.0, new, (k1, k2, k3, k4, attitude_kinematics(kin))
+
+
+# =========================================================================== the attitude
+@jit
+def attitude_rates(cfg, z, k):
+    """(λ', Λ'') of C(4.10), or (λ', λ4', 0, 0, 0) of the gyrohorizoncompass; z = (λ, Λ' or
+    λ4), k = :func:`attitude_kinematics` at the stage."""
+    if cfg[C_FORM] == FORM_GYROCOMPASS:
+        a0, a1, a2, a3, a4 = rates_gyrocompass(z[0], z[1], z[2], z[3], z[4], k[0], k[1], k[2],
+                                               k[6], k[7], k[8], cfg[C_LM], cfg[C_R], cfg[C_G])
+        return (a0, a1, a2, a3, a4, 0.0, 0.0, 0.0)
+    r, dr = spin(cfg, k[11], k[12])
+    a4, a5, a6, a7 = accel_second_order(z[0], z[1], z[2], z[3], z[4], z[5], z[6], z[7], k[0],
+                                        k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8],
+                                        cfg[C_A], cfg[C_LMK], cfg[C_G], r, dr)
+    return (z[4], z[5], z[6], z[7], a4, a5, a6, a7)
+
+
+@jit
+def axpy8(z, f, k):
+    """z + f k for 8-tuples."""
+    return (z[0] + f * k[0], z[1] + f * k[1], z[2] + f * k[2], z[3] + f * k[3],
+            z[4] + f * k[4], z[5] + f * k[5], z[6] + f * k[6], z[7] + f * k[7])
+
+
+@jit
+def attitude_step(cfg, z, h, kins):
+    """One RK4 step of the attitude z (8-tuple) with the track's kinematics, then the
+    renormalisation and (C(4.10)) the λ' projection.  Returns (z, ||λ| - 1| before)."""
+    k1 = attitude_rates(cfg, z, kins[0])
+    k2 = attitude_rates(cfg, axpy8(z, 0.5 * h, k1), kins[1])
+    k3 = attitude_rates(cfg, axpy8(z, 0.5 * h, k2), kins[2])
+    k4 = attitude_rates(cfg, axpy8(z, h, k3), kins[3])
+    return combine_and_project(cfg, z, h, k1, k2, k3, k4, kins[4])
+
+
+@jit
+def combine_and_project(cfg, z, h, k1, k2, k3, k4, k):
+    """z + h/6 (k1 + 2 k2 + 2 k3 + k4), λ renormalised, λ' projected with the kinematics k
+    at the step's end (C(4.10) only).  Returns (z, ||λ| - 1| before)."""
+    g = h / 6.0
+    y = (z[0] + g * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+         z[1] + g * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+         z[2] + g * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+         z[3] + g * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+         z[4] + g * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+         z[5] + g * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+         z[6] + g * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+         z[7] + g * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]))
+    norm = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2] + y[3] * y[3])
+    inv = 1.0 / norm
+    l0, l1, l2, l3 = y[0] * inv, y[1] * inv, y[2] * inv, y[3] * inv
+    if cfg[C_FORM] == FORM_GYROCOMPASS:
+        return (l0, l1, l2, l3, y[4], y[5], y[6], y[7]), abs(norm - 1.0)
+    r, _ = spin(cfg, k[11], k[12])
+    d0, d1, d2, d3 = project_rate(l0, l1, l2, l3, y[4], y[5], y[6], y[7], k[0], k[1], k[2], r)
+    return (l0, l1, l2, l3, d0, d1, d2, d3), abs(norm - 1.0)
+
+
+@jit
+def joint_step(cfg, hc, tau, h, tau_end, tail, anchor, z):
+    """:func:`track_step` then :func:`attitude_step`, interleaved stage by stage: the same
+    numbers, but the two dependency chains overlap in the CPU.
+
+    Returns (status, value, new tail, new z, ||λ| - 1|, kinematics at tau_end).
+    """
+    y0, y1, y2 = tail
+    f = 0.5 * h
+    kin = kinematics_at(cfg, hc, tau, y0, y1, anchor)
+    if kin[0] != OK:
+        return kin[0], kin[1], tail, z, 0.0, NO_KIN
+    a1, b1, c1 = kin[15], kin[16], kin[17]
+    kin2 = kinematics_at(cfg, hc, tau + f, y0 + f * a1, y1 + f * b1, anchor)
+    k1 = attitude_rates(cfg, z, attitude_kinematics(kin))
+    if kin2[0] != OK:
+        return kin2[0], kin2[1], tail, z, 0.0, NO_KIN
+    a2, b2, c2 = kin2[15], kin2[16], kin2[17]
+    kin3 = kinematics_at(cfg, hc, tau + f, y0 + f * a2, y1 + f * b2, anchor)
+    k2 = attitude_rates(cfg, axpy8(z, f, k1), attitude_kinematics(kin2))
+    if kin3[0] != OK:
+        return kin3[0], kin3[1], tail, z, 0.0, NO_KIN
+    a3, b3, c3 = kin3[15], kin3[16], kin3[17]
+    kin4 = kinematics_at(cfg, hc, tau + h, y0 + h * a3, y1 + h * b3, anchor)
+    k3 = attitude_rates(cfg, axpy8(z, f, k2), attitude_kinematics(kin3))
+    if kin4[0] != OK:
+        return kin4[0], kin4[1], tail, z, 0.0, NO_KIN
+    a4, b4, c4 = kin4[15], kin4[16], kin4[17]
+    g = h / 6.0
+    new = (y0 + g * (a1 + 2.0 * a2 + 2.0 * a3 + a4), y1 + g * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+           y2 + g * (c1 + 2.0 * c2 + 2.0 * c3 + c4))
+    kin5 = kinematics_at(cfg, hc, tau_end, new[0], new[1], anchor)
+    k4 = attitude_rates(cfg, axpy8(z, h, k3), attitude_kinematics(kin4))
+    if kin5[0] != OK:
+        return kin5[0], kin5[1], tail, z, 0.0, NO_KIN
+    k_end = attitude_kinematics(kin5)
+    z, err = combine_and_project(cfg, z, h, k1, k2, k3, k4, k_end)
+    return OK, 0.0, new, z, err, k_end
+
+
+@jit
+def initial_state(cfg, hc, lat):
+    """Dynamics.initial_state at the start of the first interval.
+
+    Returns (status, value, attitude z).
+    """
+    ve, vn, dve, dvn, ddve, ddvn = hermite(hc, 0.0)
     kin = kinematics(cfg, ve, vn, dve, dvn, ddve, ddvn, lat, math.sin(lat), math.cos(lat),
                      1.0, 0.0)
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if kin[0] != OK:
-        return kin[0], kin[1]
-    p0, q0, r0, r0_d, dr0_d = kin[2], kin[3], kin[4], kin[13], kin[14]
-    ch, sh, chi, shi = frame_half_angles(cfg, 1.0, 0.0, kin[11], kin[12])
+        return kin[0], kin[1], zero
+    return initial_attitude_state(cfg, attitude_kinematics(kin))
+
+
+@jit
+def initial_attitude_state(cfg, k):
+    """λ and the projected λ' (or λ4) from the ideal motion, the initial error and the
+    kinematics k (:func:`attitude_kinematics`) at the first interval's start (ψ_free = 0)."""
+    p0, q0, r0, r0_d, dr0_d = k[0], k[1], k[2], k[11], k[12]
+    ch, sh, chi, shi = frame_half_angles(cfg, 1.0, 0.0, k[9], k[10])
     l0, l1, l2, l3, d0, d1, d2, d3 = initial_attitude(cfg, ch, sh, chi, shi, r0, r0_d)
-    y[0], y[1], y[2], y[3] = l0, l1, l2, l3
     if cfg[C_FORM] == FORM_GYROCOMPASS:
         u2 = 2.0 * (l0 * d2 + l1 * d3 - l2 * d0 - l3 * d1)
         ay = (2.0 * (l1 * l2 - l0 * l3) * p0 + (l0 * l0 - l1 * l1 + l2 * l2 - l3 * l3) * q0
@@ -454,263 +624,378 @@ def initial_state(cfg, c, y, lat, lon):
         lam4 = cfg[C_LM] * cfg[C_R] * (u2 + ay)
         two_h = cfg[C_TWO_H]
         if two_h != 0.0 and two_h < abs(lam4):
-            return ERR_ANGULAR_MOMENTUM, abs(lam4)
-        y[4] = lam4
-    else:
-        r, _ = spin(cfg, r0_d, dr0_d)
-        y[4], y[5], y[6], y[7] = project_rate(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0, r)
-    return OK, 0.0
+            return ERR_ANGULAR_MOMENTUM, abs(lam4), (l0, l1, l2, l3, 0.0, 0.0, 0.0, 0.0)
+        return OK, 0.0, (l0, l1, l2, l3, lam4, 0.0, 0.0, 0.0)
+    r, _ = spin(cfg, r0_d, dr0_d)
+    d0, d1, d2, d3 = project_rate(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0, r)
+    return OK, 0.0, (l0, l1, l2, l3, d0, d1, d2, d3)
 
 
-@jit_inline
-def store_kinematics(kin, row):
-    """Copy the fields of a :func:`kinematics` tuple that the attitude needs into row."""
-    row[K_P0], row[K_Q0], row[K_R0] = kin[2], kin[3], kin[4]
-    row[K_DP0], row[K_DQ0], row[K_DR0] = kin[5], kin[6], kin[7]
-    row[K_W1], row[K_W2], row[K_W3] = kin[8], kin[9], kin[10]
-    row[K_CD], row[K_SD], row[K_R0D], row[K_DR0D] = kin[11], kin[12], kin[13], kin[14]
+# =========================================================================== outputs
+@jit
+def outputs(l0, l1, l2, l3, c, s, ci, si):
+    """Dynamics.outputs + quaternion.tilt_angle + quaternion.swing_twist.
 
-
-@jit_inline
-def track_step(cfg, c, tau, h, tau_end, tail, anchor, rows):
-    """One RK4 step of the tail (ψ_free, φ, L) = y[8:11], in place, and the kinematics.
-
-    The tail does not depend on the attitude, so its stages (and the kinematics there) are
-    computed first, the same numbers as in the reference's joint RK4 step.  ``rows``
-    (STAGES, KIN_SIZE) receives the kinematics at the four stages and at tau_end (the step's
-    end) for the new tail.  Returns the failing kinematics' (status, value), or (OK, 0).
+    (c, s), (ci, si): cosine and sine of half the azimuths of the trihedron and of the ideal
+    frame.  Returns (orientation (4), error (4), tilt, error angles (3)).
     """
-    y0, y1, y2 = tail[8], tail[9], tail[10]
-    ks = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    taus = (tau, tau + 0.5 * h, tau + 0.5 * h, tau + h)
-    s0, s1, s2 = y0, y1, y2
-    for stage in range(4):
-        tail[8], tail[9], tail[10] = s0, s1, s2
-        kin = kinematics_at(cfg, c, taus[stage], tail, anchor)
-        if kin[0] != OK:
-            tail[8], tail[9], tail[10] = y0, y1, y2
-            return kin[0], kin[1]
-        store_kinematics(kin, rows[stage])
-        k = (kin[15], kin[16], kin[17])
-        ks = tuple_set(ks, stage, k)
-        f = h if stage == 2 else 0.5 * h
-        s0, s1, s2 = y0 + f * k[0], y1 + f * k[1], y2 + f * k[2]
-    k1, k2, k3, k4 = ks
-    tail[8] = y0 + (h / 6.0) * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-    tail[9] = y1 + (h / 6.0) * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-    tail[10] = y2 + (h / 6.0) * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-    kin = kinematics_at(cfg, c, tau_end, tail, anchor)
-    if kin[0] != OK:
-        tail[8], tail[9], tail[10] = y0, y1, y2
-        return kin[0], kin[1]
-    store_kinematics(kin, rows[4])
-    return OK, 0.0
-
-
-@jit_inline
-def tuple_set(ks, i, k):
-    """ks with entry i replaced by k (4-tuple of 3-tuples)."""
-    if i == 0:
-        return (k, ks[1], ks[2], ks[3])
-    if i == 1:
-        return (ks[0], k, ks[2], ks[3])
-    if i == 2:
-        return (ks[0], ks[1], k, ks[3])
-    return (ks[0], ks[1], ks[2], k)
+    o0, o1, o2, o3 = c * l0 - s * l3, c * l1 - s * l2, c * l2 + s * l1, c * l3 + s * l0
+    if o0 < 0.0:
+        o0, o1, o2, o3 = -o0, -o1, -o2, -o3
+    e0, e1, e2, e3 = ci * o0 + si * o3, ci * o1 + si * o2, ci * o2 - si * o1, ci * o3 - si * o0
+    if e0 < 0.0:
+        e0, e1, e2, e3 = -e0, -e1, -e2, -e3
+    tilt = 2.0 * math.atan2(math.sqrt(o1 * o1 + o2 * o2), math.sqrt(o0 * o0 + o3 * o3))
+    twist_norm = math.sqrt(e0 * e0 + e3 * e3)
+    if twist_norm > 0.0:
+        psi_t = 2.0 * math.atan2(e3, e0)
+        tc, ts = e0 / twist_norm, e3 / twist_norm
+    else:
+        psi_t = math.pi
+        tc, ts = 0.0, 1.0
+    # swing = error∘twist̄; its angle is the tilt (the ideal frame's z is up too)
+    sx = e1 * tc - e2 * ts
+    sy = e2 * tc + e1 * ts
+    sin_half = math.sqrt(sx * sx + sy * sy)
+    if sin_half > 1e-300:
+        ax, ay = tilt * sx / sin_half, tilt * sy / sin_half
+    else:
+        ax, ay = 2.0 * sx, 2.0 * sy
+    return o0, o1, o2, o3, e0, e1, e2, e3, tilt, ax, ay, wrap(psi_t)
 
 
 @jit
-def attitude_rates(cfg, l0, l1, l2, l3, d0, d1, d2, d3, row):
-    """(λ', Λ'') of C(4.10), or (λ', λ4', 0, 0, 0) of the gyrohorizoncompass, at one stage."""
-    if cfg[C_FORM] == FORM_GYROCOMPASS:
-        a0, a1, a2, a3, a4 = rates_gyrocompass(
-            l0, l1, l2, l3, d0, row[K_P0], row[K_Q0], row[K_R0], row[K_W1], row[K_W2],
-            row[K_W3], cfg[C_LM], cfg[C_R], cfg[C_G])
-        return a0, a1, a2, a3, a4, 0.0, 0.0, 0.0
-    r, dr = spin(cfg, row[K_R0D], row[K_DR0D])
-    a4, a5, a6, a7 = accel_second_order(
-        l0, l1, l2, l3, d0, d1, d2, d3, row[K_P0], row[K_Q0], row[K_R0], row[K_DP0],
-        row[K_DQ0], row[K_DR0], row[K_W1], row[K_W2], row[K_W3], cfg[C_A], cfg[C_LMK],
-        cfg[C_G], r, dr)
-    return d0, d1, d2, d3, a4, a5, a6, a7
+def degrees_lat_lon(lat, lon):
+    """(latitude, longitude wrapped to [-180, 180)) in degrees (Simulator._state)."""
+    lon_deg = math.degrees(lon)
+    if -180.0 <= lon_deg < 180.0:  # the reference's modulo only rounds here (~3e-14 deg)
+        return math.degrees(lat), lon_deg
+    return math.degrees(lat), -((-lon_deg + 180.0) % 360.0 - 180.0)
 
 
 @jit_inline
-def attitude_step(cfg, y, h, rows):
-    """One RK4 step of the attitude y[0:8] in place with the track's kinematics rows, then
-    renormalisation and (C(4.10)) the λ' projection.  Returns ||λ| - 1| before."""
-    z = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7])
-    k1 = attitude_rates(cfg, z[0], z[1], z[2], z[3], z[4], z[5], z[6], z[7], rows[0])
-    f = 0.5 * h
-    k2 = attitude_rates(cfg, z[0] + f * k1[0], z[1] + f * k1[1], z[2] + f * k1[2],
-                        z[3] + f * k1[3], z[4] + f * k1[4], z[5] + f * k1[5],
-                        z[6] + f * k1[6], z[7] + f * k1[7], rows[1])
-    k3 = attitude_rates(cfg, z[0] + f * k2[0], z[1] + f * k2[1], z[2] + f * k2[2],
-                        z[3] + f * k2[3], z[4] + f * k2[4], z[5] + f * k2[5],
-                        z[6] + f * k2[6], z[7] + f * k2[7], rows[2])
-    k4 = attitude_rates(cfg, z[0] + h * k3[0], z[1] + h * k3[1], z[2] + h * k3[2],
-                        z[3] + h * k3[3], z[4] + h * k3[4], z[5] + h * k3[5],
-                        z[6] + h * k3[6], z[7] + h * k3[7], rows[3])
-    g = h / 6.0
-    for j in range(8):
-        y[j] = z[j] + g * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-    norm = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2] + y[3] * y[3])
-    inv = 1.0 / norm
-    y[0] *= inv
-    y[1] *= inv
-    y[2] *= inv
-    y[3] *= inv
-    if cfg[C_FORM] != FORM_GYROCOMPASS:
-        row = rows[4]
-        r, _ = spin(cfg, row[K_R0D], row[K_DR0D])
-        y[4], y[5], y[6], y[7] = project_rate(y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7],
-                                              row[K_P0], row[K_Q0], row[K_R0], r)
-    return abs(norm - 1.0)
+def write_outputs(out, t, z, ch, sh, chi, shi, lat, lon, norm_error, n, h):
+    """Fill the output vector of one sample."""
+    o = outputs(z[0], z[1], z[2], z[3], ch, sh, chi, shi)
+    for j in range(12):
+        out[O_ORI + j] = o[j]
+    out[O_LAT], out[O_LON] = degrees_lat_lon(lat, lon)
+    out[O_T], out[O_NORM], out[O_N], out[O_H] = t, norm_error, n, h
 
 
+@jit
+def first_kinematics(cfg, ve, vn, ae, an, lat):
+    """Kinematics of the first sample (dynamics.SampleMotion: v, a, v'' = 0; ψ_free = 0)."""
+    return kinematics(cfg, ve, vn, ae, an, 0.0, 0.0, lat, math.sin(lat), math.cos(lat), 1.0,
+                      0.0)
+
+
+@jit
+def first_attitude(cfg, k):
+    """(λ, half-angles (ch, sh, chi, shi)) at the first sample, k its attitude kinematics."""
+    ch, sh, chi, shi = frame_half_angles(cfg, 1.0, 0.0, k[9], k[10])
+    l0, l1, l2, l3, _, _, _, _ = initial_attitude(cfg, ch, sh, chi, shi, k[2], k[11])
+    return (l0, l1, l2, l3, 0.0, 0.0, 0.0, 0.0), (ch, sh, chi, shi)
+
+
+# =========================================================================== one sample
 @jit_inline
-def rk4_interval(cfg, c, y, t_prev, t, n, rows, anchor):
-    """n RK4 steps over [t_prev, t] of y in place; rows (STAGES, KIN_SIZE) scratch, left
-    with the kinematics at t.  Returns (status, value, largest ||λ| - 1|)."""
+def step_sample(cfg, mem, y, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix, out, work):
+    """Simulator.step for validated input (cfg: :func:`config_tuple`); fills ``out``.
+
+    ``mem``/``y`` are committed only when the interval and its outputs succeed.  Returns a
+    status code; the offending value is left in mem[M_ERRVAL].
+    """
+    if mem[M_NH] == 0.0:  # Simulator._first
+        lat, lon = mem[M_LAT0], mem[M_LON0]
+        if has_pos:
+            lat, lon = math.radians(lat_fix), math.radians(lon_fix)
+        a0e, a0n = (ae, an) if has_a else (0.0, 0.0)
+        kin = first_kinematics(cfg, ve, vn, a0e, a0n, lat)
+        if kin[0] != OK:  # nothing recorded: the simulator stays fresh, as in the reference
+            mem[M_ERRVAL] = kin[1]
+            return kin[0]
+        mem[M_LAT0], mem[M_LON0] = lat, lon
+        mem[M_NH], mem[M_T], mem[M_V], mem[M_V + 1] = 1.0, t, ve, vn
+        mem[M_HAS_APREV] = 1.0 if has_a else 0.0
+        mem[M_APREV], mem[M_APREV + 1] = a0e, a0n
+        z, hal = first_attitude(cfg, attitude_kinematics(kin))
+        write_outputs(out, t, z, hal[0], hal[1], hal[2], hal[3], lat, lon, 0.0, 0, 0.0)
+        return OK
+    t_prev, count, ae, an, hc = interval_motion(cfg, mem, work, t, ve, vn, has_a, ae, an)
+    if mem[M_Y_VALID] == 0.0:
+        tail = (0.0, mem[M_LAT0], mem[M_LON0])
+        st, val, z = initial_state(cfg, hc, tail[1])
+        if st != OK:
+            mem[M_ERRVAL] = val
+            return st
+    else:
+        tail = (y[8], y[9], y[10])
+        z = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7])
+    n = substeps(t - t_prev, cfg[C_MAX_STEP])
     h = (t - t_prev) / n
+    anchor = make_anchor(cfg, tail[0], tail[1])
     norm_error = 0.0
+    k_end = NO_KIN
     for i in range(n):
         ti = t_prev + i * h
         t_end = t if i == n - 1 else ti + h
-        st, val = track_step(cfg, c, ti - t_prev, h, t_end - t_prev, y, anchor, rows)
+        st, val, tail, z, err, k_end = joint_step(cfg, hc, ti - t_prev, h, t_end - t_prev,
+                                                  tail, anchor, z)
         if st != OK:
-            return st, val, norm_error
-        err = attitude_step(cfg, y, h, rows)
+            mem[M_ERRVAL] = val
+            return st
         if err > norm_error:
             norm_error = err
-    return OK, 0.0, norm_error
-
-
-@jit
-def substeps(interval, max_step):
-    """⌈interval/max_step⌉ (1e-9 slack), at least 1 (integrate.substeps)."""
-    return max(1, math.ceil(interval / max_step - 1e-9))
-
-
-@jit_inline
-def first_sample(cfg, mem, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix, out):
-    """Simulator._first: the state at the first sample, from the ideal motion and the error."""
+    cd, sd = k_end[9], k_end[10]  # the kinematics at t, unless a fix moved the pivot
     if has_pos:
-        mem[M_LAT0], mem[M_LON0] = math.radians(lat_fix), math.radians(lon_fix)
-    # The reference records the sample before it computes (a failure here keeps it).
-    mem[M_NH] = 1.0
-    mem[M_T], mem[M_V], mem[M_V + 1] = t, ve, vn
-    mem[M_HAS_APREV] = 1.0 if has_a else 0.0
-    mem[M_APREV], mem[M_APREV + 1] = (ae, an) if has_a else (0.0, 0.0)
-    lat, lon = mem[M_LAT0], mem[M_LON0]
-    kin = kinematics(cfg, ve, vn, mem[M_APREV], mem[M_APREV + 1], 0.0, 0.0, lat, math.sin(lat),
-                     math.cos(lat), 1.0, 0.0)
-    if kin[0] != OK:
-        mem[M_ERRVAL] = kin[1]
-        return kin[0]
-    ch, sh, chi, shi = frame_half_angles(cfg, 1.0, 0.0, kin[11], kin[12])
-    l0, l1, l2, l3, _, _, _, _ = initial_attitude(cfg, ch, sh, chi, shi, kin[4], kin[13])
-    write_outputs(l0, l1, l2, l3, ch, sh, chi, shi, lat, lon, out)
-    out[O_T], out[O_NORM], out[O_N], out[O_H] = t, 0.0, 0.0, 0.0
+        tail = (tail[0], math.radians(lat_fix), math.radians(lon_fix))
+        kin = kinematics_at(cfg, hc, t - t_prev, tail[0], tail[1], anchor)
+        if kin[0] != OK:
+            mem[M_ERRVAL] = kin[1]
+            return kin[0]
+        cd, sd = kin[11], kin[12]
+    # commit, only once everything succeeded
+    for j in range(8):
+        y[j] = z[j]
+    y[8], y[9], y[10] = tail
+    mem[M_Y_VALID] = 1.0
+    commit_history(mem, work, count, ae, an)
+    shf, chf = sincos_near(0.5 * tail[0], 0.5 * anchor[0], anchor[7], anchor[6])
+    ch, sh, chi, shi = frame_half_angles(cfg, chf, shf, cd, sd)
+    write_outputs(out, t, z, ch, sh, chi, shi, tail[1], tail[2], norm_error, n, h)
     return OK
 
 
 @jit
 def sample_step(cfg, mem, y, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix, out, work):
-    """Simulator.step for validated input: advance to sample time t, fill ``out``.
-
-    ``mem``/``y`` are committed only when the interval succeeds.  Returns a status code; the
-    offending value is left in mem[M_ERRVAL]; a failure after the commit (in the outputs)
-    returns the status + AFTER_COMMIT.  ``work``: (WORK_ROWS, 11) scratch.
-    """
-    nh = int(mem[M_NH])
-    if nh == 0:
-        return first_sample(cfg, mem, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix, out)
-    hist_t = mem[M_T:M_T + HISTORY]
-    hist_v = mem[M_V:M_V + 2 * HISTORY]
-    t_prev = hist_t[nh - 1]
-    v_prev_e, v_prev_n = hist_v[2 * nh - 2], hist_v[2 * nh - 1]
-    # times/velocities = the last HISTORY samples including this one
-    times, vels = work[6], work[7]
-    start = 1 if nh == HISTORY else 0
-    m = 0
-    for i in range(start, nh):
-        times[m] = hist_t[i]
-        vels[2 * m], vels[2 * m + 1] = hist_v[2 * i], hist_v[2 * i + 1]
-        m += 1
-    times[m] = t
-    vels[2 * m], vels[2 * m + 1] = ve, vn
-    m += 1
-    if not has_a:
-        ae = derivative_at_last(times, vels, m, 0)
-        an = derivative_at_last(times, vels, m, 1)
-    if mem[M_HAS_APREV] != 0.0:
-        a_prev_e, a_prev_n = mem[M_APREV], mem[M_APREV + 1]
-    else:  # first interval without a given acceleration: the chord
-        a_prev_e, a_prev_n = (ve - v_prev_e) / (t - t_prev), (vn - v_prev_n) / (t - t_prev)
-    c = work[8]
-    hermite_coefficients(c, t - t_prev, v_prev_e, v_prev_n, a_prev_e, a_prev_n, ve, vn, ae, an)
-    ynew = work[5]
-    if mem[M_Y_VALID] == 0.0:
-        st, val = initial_state(cfg, c, ynew, mem[M_LAT0], mem[M_LON0])
-        if st != OK:
-            mem[M_ERRVAL] = val
-            return st
-    else:
-        for j in range(STATE_SIZE):
-            ynew[j] = y[j]
-    n = substeps(t - t_prev, cfg[C_MAX_STEP])
-    anchor = work[9]
-    make_anchor(cfg, ynew, anchor)
-    rows = work[0:STAGES]
-    st, val, norm_error = rk4_interval(cfg, c, ynew, t_prev, t, n, rows, anchor)
-    if st != OK:
-        mem[M_ERRVAL] = val
-        return st
-    if has_pos:
-        ynew[9], ynew[10] = math.radians(lat_fix), math.radians(lon_fix)
-    # commit
-    for j in range(STATE_SIZE):
-        y[j] = ynew[j]
-    mem[M_Y_VALID] = 1.0
-    for i in range(m):
-        hist_t[i] = times[i]
-        hist_v[2 * i], hist_v[2 * i + 1] = vels[2 * i], vels[2 * i + 1]
-    mem[M_NH] = m
-    mem[M_APREV], mem[M_APREV + 1], mem[M_HAS_APREV] = ae, an, 1.0
-    # outputs at t
-    h = (t - t_prev) / n
-    cd, sd = rows[4, K_CD], rows[4, K_SD]  # the kinematics at t, unless a fix moved the pivot
-    if has_pos:
-        kin = kinematics_at(cfg, c, t - t_prev, y, anchor)
-        if kin[0] != OK:
-            mem[M_ERRVAL] = kin[1]
-            return kin[0] + AFTER_COMMIT
-        cd, sd = kin[11], kin[12]
-    shf, chf = sincos_near(0.5 * y[8], 0.5 * anchor[0], anchor[7], anchor[6])
-    ch, sh, chi, shi = frame_half_angles(cfg, chf, shf, cd, sd)
-    write_outputs(y[0], y[1], y[2], y[3], ch, sh, chi, shi, y[9], y[10], out)
-    out[O_T], out[O_NORM], out[O_N], out[O_H] = t, norm_error, n, h
-    return OK
+    """:func:`step_sample` for one sample from Python (cfg: the configuration vector)."""
+    return step_sample(config_tuple(cfg), mem, y, t, ve, vn, has_a, ae, an, has_pos, lat_fix,
+                       lon_fix, out, work)
 
 
 @jit
-def run_samples(cfg, mem, y, t, vel, acc, has_acc, pos, has_pos, count, out_rows):
-    """sample_step over samples [0, count) into out_rows (count, OUT_SIZE).
+def run_samples(cfg, mem, y, t, vel, acc, has_acc, pos, has_pos, count, orientation, error,
+                tilt, angles, lat, lon, norm_error):
+    """:func:`step_sample` over samples [0, count) into the result arrays.
 
     Returns (status, index of the failing sample or count).
     """
+    cf = config_tuple(cfg)
     out = np.empty(OUT_SIZE)
     work = np.empty((WORK_ROWS, WORK_WIDTH))
     for i in range(count):
         fix = has_pos and not math.isnan(pos[i, 0])
-        st = sample_step(cfg, mem, y, t[i], vel[i, 0], vel[i, 1], has_acc, acc[i, 0],
+        st = step_sample(cf, mem, y, t[i], vel[i, 0], vel[i, 1], has_acc, acc[i, 0],
                          acc[i, 1], fix, pos[i, 0], pos[i, 1], out, work)
         if st != OK:
             return st, i
-        for j in range(OUT_SIZE):
-            out_rows[i, j] = out[j]
+        for j in range(4):
+            orientation[i, j] = out[O_ORI + j]
+            error[i, j] = out[O_ERR + j]
+        tilt[i] = out[O_TILT]
+        for j in range(3):
+            angles[i, j] = out[O_ANG + j]
+        lat[i], lon[i], norm_error[i] = out[O_LAT], out[O_LON], out[O_NORM]
     return OK, count
+
+
+# =========================================================================== ensembles
+# Per-sample track information for the members (info rows).
+I_N, I_H, I_K, I_CH, I_SH, I_CHI, I_SHI, I_LAT, I_LON, INFO_SIZE = range(10)
+jit_parallel = njit(cache=True, error_model='numpy', parallel=True)
+
+
+@jit
+def track_block(cfg, mem, tail, t, vel, acc, has_acc, i0, count, kin, info, init_kin):
+    """The shared base motion of an ensemble over samples i0.. (at most ``count`` of them).
+
+    Advances the tail (ψ_free, φ, L) = tail[0:3] and the sample history in ``mem`` exactly as
+    :func:`step_sample` does, and stores the kinematics of every RK4 stage in kin (steps,
+    STAGES, KIN_SIZE) and per sample: info (n, h, first kin row, half-angles).  At sample 0
+    init_kin receives the first sample's and the initial state's kinematics.  Stops early
+    when kin is full.  Returns (status, value, samples done, kin rows used).
+    """
+    cf = config_tuple(cfg)
+    work = np.empty((WORK_ROWS, WORK_WIDTH))
+    steps = 0
+    capacity = kin.shape[0]
+    for s in range(count):
+        i = i0 + s
+        ti, ve, vn = t[i], vel[i, 0], vel[i, 1]
+        ae, an = (acc[i, 0], acc[i, 1]) if has_acc else (0.0, 0.0)
+        if mem[M_NH] == 0.0:
+            mem[M_NH], mem[M_T], mem[M_V], mem[M_V + 1] = 1.0, ti, ve, vn
+            mem[M_HAS_APREV] = 1.0 if has_acc else 0.0
+            mem[M_APREV], mem[M_APREV + 1] = (ae, an) if has_acc else (0.0, 0.0)
+            k = first_kinematics(cf, ve, vn, mem[M_APREV], mem[M_APREV + 1], mem[M_LAT0])
+            if k[0] != OK:
+                return k[0], k[1], s, steps
+            k13 = attitude_kinematics(k)
+            for j in range(KIN_SIZE):
+                init_kin[0, 0, j] = k13[j]
+            hal = frame_half_angles(cf, 1.0, 0.0, k13[9], k13[10])
+            info[s, I_N], info[s, I_H], info[s, I_K] = 0.0, 0.0, steps
+            info[s, I_CH], info[s, I_SH], info[s, I_CHI], info[s, I_SHI] = hal
+            tail[0], tail[1], tail[2] = 0.0, mem[M_LAT0], mem[M_LON0]
+            info_latlon(info, s, tail)
+            continue
+        t_prev = mem[M_T + int(mem[M_NH]) - 1]
+        n = substeps(ti - t_prev, cf[C_MAX_STEP])
+        if steps + n > capacity:
+            return OK, 0.0, s, steps
+        t_prev, m, ae, an, hc = interval_motion(cf, mem, work, ti, ve, vn, has_acc, ae, an)
+        if mem[M_Y_VALID] == 0.0:  # the initial state's kinematics (Dynamics.initial_state)
+            v0e, v0n, d0e, d0n, dd0e, dd0n = hermite(hc, 0.0)
+            lat0 = mem[M_LAT0]
+            k = kinematics(cf, v0e, v0n, d0e, d0n, dd0e, dd0n, lat0, math.sin(lat0),
+                           math.cos(lat0), 1.0, 0.0)
+            if k[0] != OK:
+                return k[0], k[1], s, steps
+            k13 = attitude_kinematics(k)
+            for j in range(KIN_SIZE):
+                init_kin[0, 1, j] = k13[j]
+        cur = (tail[0], tail[1], tail[2])
+        h = (ti - t_prev) / n
+        anchor = make_anchor(cf, cur[0], cur[1])
+        info[s, I_N], info[s, I_H], info[s, I_K] = n, h, steps
+        for j in range(n):
+            tj = t_prev + j * h
+            t_end = ti if j == n - 1 else tj + h
+            st, val, cur, kins = track_step(cf, hc, tj - t_prev, h, t_end - t_prev, cur, anchor)
+            if st != OK:
+                return st, val, s, steps
+            for g in range(STAGES):
+                for q in range(KIN_SIZE):
+                    kin[steps + j, g, q] = kins[g][q]
+        k_end = kins[4]
+        shf, chf = sincos_near(0.5 * cur[0], 0.5 * anchor[0], anchor[7], anchor[6])
+        hal = frame_half_angles(cf, chf, shf, k_end[9], k_end[10])
+        info[s, I_CH], info[s, I_SH], info[s, I_CHI], info[s, I_SHI] = hal
+        steps += n
+        tail[0], tail[1], tail[2] = cur
+        mem[M_Y_VALID] = 1.0
+        commit_history(mem, work, m, ae, an)
+        info_latlon(info, s, tail)
+    return OK, 0.0, count, steps
+
+
+@jit_inline
+def info_latlon(info, s, tail):
+    """The sample's position in degrees (latitude, wrapped longitude)."""
+    info[s, I_LAT], info[s, I_LON] = degrees_lat_lon(tail[1], tail[2])
+
+
+@jit
+def kin_rows(kin, r):
+    """The five stage kinematics of step r as a tuple of 13-tuples."""
+    return (kin_row(kin, r, 0), kin_row(kin, r, 1), kin_row(kin, r, 2), kin_row(kin, r, 3),
+            kin_row(kin, r, 4))
+
+
+@jit
+def kin_row(kin, r, g):
+    """kin[r, g] as a 13-tuple."""
+    return (kin[r, g, 0], kin[r, g, 1], kin[r, g, 2], kin[r, g, 3], kin[r, g, 4], kin[r, g, 5],
+            kin[r, g, 6], kin[r, g, 7], kin[r, g, 8], kin[r, g, 9], kin[r, g, 10],
+            kin[r, g, 11], kin[r, g, 12])
+
+
+MEMBER_CHUNK = 16  # members advanced side by side: their dependency chains overlap
+
+
+@jit_parallel
+def members_block(cfgs, z_all, status, kin, info, init_kin, o0, count, keep, ori, err, tilt,
+                  ang, best, final):
+    """Advance every member's attitude over ``count`` samples of a track block, from
+    sample o0 on (prange over chunks of members; see :func:`advance_chunk`)."""
+    m_count = z_all.shape[0]
+    chunks = (m_count + MEMBER_CHUNK - 1) // MEMBER_CHUNK
+    for c in numba.prange(chunks):
+        advance_chunk(c * MEMBER_CHUNK, min(m_count, (c + 1) * MEMBER_CHUNK), cfgs, z_all,
+                      status, kin, info, init_kin, o0, count, keep, ori, err, tilt, ang, best,
+                      final)
+
+
+@jit_inline
+def config_row(cfgs, m):
+    """:func:`config_tuple` of row m of a (M, CFG_SIZE) array, without making a view."""
+    return (cfgs[m, 0], cfgs[m, 1], cfgs[m, 2], cfgs[m, 3], cfgs[m, 4], cfgs[m, 5],
+            cfgs[m, 6], cfgs[m, 7], cfgs[m, 8], cfgs[m, 9], cfgs[m, 10], cfgs[m, 11],
+            cfgs[m, 12], cfgs[m, 13], cfgs[m, 14], cfgs[m, 15], cfgs[m, 16], cfgs[m, 17],
+            cfgs[m, 18], cfgs[m, 19], cfgs[m, 20])
+
+
+@jit_inline
+def member_state(z_all, m):
+    """Row m of z_all as an 8-tuple."""
+    return (z_all[m, 0], z_all[m, 1], z_all[m, 2], z_all[m, 3], z_all[m, 4], z_all[m, 5],
+            z_all[m, 6], z_all[m, 7])
+
+
+@jit
+def advance_chunk(m0, m1, cfgs, z_all, status, kin, info, init_kin, o0, count, keep, ori, err,
+                  tilt, ang, best, final):
+    """Members m0..m1-1 over a track block: the attitude RK4 steps on the shared kinematics.
+
+    keep: 2 = all outputs into ori/err (M, N, 4), tilt (M, N), ang (M, N, 3) at sample
+    o0 + s; 1 = tilt only; 0 = none.  best (M, 3): largest tan²(tilt/2), its sample index,
+    largest ||λ| - 1|; final (M, 12): the outputs at the block's last sample.  A failure
+    (ERR_ANGULAR_MOMENTUM, value in best[m, 2]) goes to status[m] and stops that member.
+    """
+    for s in range(count):
+        i = o0 + s
+        if i == 0:
+            for m in range(m0, m1):
+                z, _ = first_attitude(config_row(cfgs, m), kin_row(init_kin, 0, 0))
+                for q in range(8):
+                    z_all[m, q] = z[q]
+        else:
+            if i == 1:
+                for m in range(m0, m1):
+                    st, val, z = initial_attitude_state(config_row(cfgs, m),
+                                                        kin_row(init_kin, 0, 1))
+                    status[m] = st
+                    if st != OK:
+                        best[m, 2] = val
+                    for q in range(8):
+                        z_all[m, q] = z[q]
+            n = int(info[s, I_N])
+            h = info[s, I_H]
+            r = int(info[s, I_K])
+            for j in range(n):
+                kins = kin_rows(kin, r + j)
+                for m in range(m0, m1):
+                    if status[m] != OK:
+                        continue
+                    z, e = attitude_step(config_row(cfgs, m), member_state(z_all, m), h, kins)
+                    for q in range(8):
+                        z_all[m, q] = z[q]
+                    if e > best[m, 2]:
+                        best[m, 2] = e
+        for m in range(m0, m1):
+            if status[m] != OK:
+                continue
+            z = member_state(z_all, m)
+            ratio = (z[1] * z[1] + z[2] * z[2]) / (z[0] * z[0] + z[3] * z[3])
+            if ratio > best[m, 0]:
+                best[m, 0], best[m, 1] = ratio, i
+            if keep == 2 or s == count - 1:
+                o = outputs(z[0], z[1], z[2], z[3], info[s, I_CH], info[s, I_SH],
+                            info[s, I_CHI], info[s, I_SHI])
+                if s == count - 1:
+                    for q in range(12):
+                        final[m, q] = o[q]
+                if keep == 2:
+                    for q in range(4):
+                        ori[m, i, q] = o[q]
+                        err[m, i, q] = o[4 + q]
+                    tilt[m, i] = o[8]
+                    for q in range(3):
+                        ang[m, i, q] = o[9 + q]
+            if keep == 1:
+                tilt[m, i] = 2.0 * math.atan2(math.sqrt(z[1] * z[1] + z[2] * z[2]),
+                                              math.sqrt(z[0] * z[0] + z[3] * z[3]))
 
 
 # =========================================================================== Python side
@@ -749,7 +1034,6 @@ def status_error(status: int, value: float, cfg: np.ndarray) -> Exception:
     """The reference path's exception for a kernel status (same class, same message)."""
     from gyro_platform.core.earth import KinematicsError
     from gyro_platform.core.parameters import ParameterError
-    status %= AFTER_COMMIT
     if status == ERR_POLE:  # earth.absolute_motion
         return KinematicsError(
             f'latitude {math.degrees(value):.4f} deg is beyond +/-{POLAR_LIMIT_DEG} deg: the '
@@ -763,3 +1047,22 @@ def status_error(status: int, value: float, cfg: np.ndarray) -> Exception:
                               f'less than lm*v = {float(value)!r} at the first sample; allowed: '
                               'angular_momentum >= lm*v/2 (or 0 for exactly lm*v/2)')
     return RuntimeError(f'compiled kernel returned status {status}')
+
+
+def warm() -> None:
+    """Compile (or load from the cache) every kernel the node, the CLI and the tests use.
+
+    Run once after installing (``python -c 'from gyro_platform.core.compiled import warm;
+    warm()'``) so that later processes compile nothing.
+    """
+    from gyro_platform.core.ensemble import simulate_ensemble
+    from gyro_platform.core.simulator import simulate, Simulator
+    t = np.arange(4) * 0.01
+    vel = np.array([[10.0, 1.0, 0.0]] * 4)
+    for acc in (vel * 0.0, None):
+        simulate({}, t, vel, acc, np.full((4, 2), np.nan), backend='compiled')
+        simulate({}, t, vel, acc, backend='compiled')
+        simulate_ensemble({}, t, vel, acc, initial_error=np.zeros((2, 3)), keep='all')
+    sim = Simulator({}, backend='compiled')
+    for i in range(3):
+        sim.step(t[i], vel[i], None if i else vel[i], (0.0, 0.0) if i == 1 else None)

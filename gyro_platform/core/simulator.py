@@ -23,7 +23,7 @@ import numpy as np
 from gyro_platform.core import quaternion as quat
 from gyro_platform.core.base_motion import derivative_at_last, HermiteInterval
 from gyro_platform.core.dynamics import make_dynamics, SampleMotion
-from gyro_platform.core.earth import Earth
+from gyro_platform.core.earth import Earth, POLAR_LIMIT_DEG
 from gyro_platform.core.integrate import rk4_step, substeps
 from gyro_platform.core.parameters import validate_params
 from gyro_platform.core.systems import build_system
@@ -148,6 +148,23 @@ class Simulator:
             self._y = np.zeros(self._compiled.STATE_SIZE)
             self._t_last: float | None = None
 
+    @property
+    def state_vector(self) -> np.ndarray | None:
+        """A copy of the integrated state, or None before the first interval.
+
+        Layout (the reference's): C(4.10) [Λ (4), Λ' (4), ψ_free, φ, L]; gyrohorizoncompass
+        [Λ (4), λ4, ψ_free, φ, L]; first-order form [Λ (4), p, q, ψ_free, φ, L].  Λ is the
+        instrument trihedron relative to the reference trihedron (scalar first); ψ_free, φ, L in
+        rad.
+        """
+        if self._kernel is None:
+            return None if self._y is None else self._y.copy()
+        if self._mem[self._compiled.M_Y_VALID] == 0.0:
+            return None
+        if self.dynamics.size == 8:  # the kernel keeps the tail in slots 8..10
+            return np.concatenate([self._y[:5], self._y[8:11]])
+        return self._y[:self.dynamics.size].copy()
+
     # ------------------------------------------------------------------ the streaming step
     def step(self, t: float, velocity_enu: Sequence[float],
              acceleration_enu: Sequence[float] | None = None,
@@ -197,13 +214,7 @@ class Simulator:
         status = self._kernel(self._cfg, self._mem, self._y, t, ve, vn, has_a, ae, an,
                               has_pos, lat, lon, self._out, self._work)
         compiled = self._compiled
-        if status:
-            # Like the reference: a failed first sample stays recorded, and a failure in the
-            # outputs comes after the interval was committed.
-            if status >= compiled.AFTER_COMMIT or self._t_last is None:
-                self._t_last = t
-            if status >= compiled.AFTER_COMMIT:
-                self.sample_count += 1
+        if status:  # nothing was committed, as in the reference
             raise compiled.status_error(status, self._mem[compiled.M_ERRVAL], self._cfg)
         self._t_last = t
         self.sample_count += 1
@@ -214,20 +225,24 @@ class Simulator:
             norm_error=float(o[15]), substeps=int(o[16]), step=float(o[17]))
 
     def _first(self, t, v, a, position) -> PlatformState:
+        lat, lon = self._lat, self._lon
         if position is not None:
-            self._lat, self._lon = math.radians(position[0]), math.radians(position[1])
-        self._times, self._velocities = [t], [v]
-        self._accel_prev, self._accel_prev_given = a, a is not None
+            lat, lon = math.radians(position[0]), math.radians(position[1])
         motion = SampleMotion(v, np.zeros(2) if a is None else a)
         y = np.zeros(self.dynamics.size)
-        y[-2:] = self._lat, self._lon
+        y[-2:] = lat, lon
         kin, _ = self.dynamics.kinematics(t, y, motion)
         err = self.params
         lam, _ = self.dynamics.initial_attitude(y, kin, np.array(err['initial_error']),
                                                 np.array(err['initial_error_rate']))
         y[:4] = lam
+        state = self._state(t, y, motion, 0.0, 0, 0.0)
+        # Record the sample only once it went through: a failure leaves the simulator fresh.
+        self._lat, self._lon = lat, lon
+        self._times, self._velocities = [t], [v]
+        self._accel_prev, self._accel_prev_given = a, a is not None
         self.sample_count = 1
-        return self._state(t, y, motion, 0.0, 0, 0.0)
+        return state
 
     def _advance(self, t, v, a, position) -> PlatformState:
         t_prev, v_prev = self._times[-1], self._velocities[-1]
@@ -256,12 +271,13 @@ class Simulator:
             norm_error = max(norm_error, project(t_end, y, motion))
         if position is not None:
             y[-2], y[-1] = math.radians(position[0]), math.radians(position[1])
+        state = self._state(t, y, motion, norm_error, n, h)
         # Commit only after the whole interval succeeded: a failure leaves the state as it was.
         self._y = y
         self._times, self._velocities = times, velocities
         self._accel_prev = a
         self.sample_count += 1
-        return self._state(t, y, motion, norm_error, n, h)
+        return state
 
     def _state(self, t, y, motion, norm_error, n, h) -> PlatformState:
         kin, _ = self.dynamics.kinematics(t, y, motion)
@@ -341,23 +357,23 @@ def _simulate_compiled(sim: Simulator, t, vel, acc, pos) -> SimulationResult:
     compiled = sim._compiled
     n = t.shape[0]
     bad = _first_bad_sample(t, vel, acc, pos)
-    rows = np.empty((n, compiled.OUT_SIZE))
+    res = SimulationResult(t=t.copy(), orientation=np.zeros((n, 4)), error=np.zeros((n, 4)),
+                           tilt=np.zeros(n), error_angles=np.zeros((n, 3)), latitude=np.zeros(n),
+                           longitude=np.zeros(n), norm_error=np.zeros(n))
     no_data = np.zeros((1, 2))
-    status, index = compiled.run_samples(
+    status, _ = compiled.run_samples(
         sim._cfg, sim._mem, sim._y, np.ascontiguousarray(t), np.ascontiguousarray(vel[:, :2]),
         no_data if acc is None else np.ascontiguousarray(acc[:, :2]), acc is not None,
-        no_data if pos is None else np.ascontiguousarray(pos), pos is not None, bad, rows)
+        no_data if pos is None else np.ascontiguousarray(pos), pos is not None, bad,
+        res.orientation, res.error, res.tilt, res.error_angles, res.latitude, res.longitude,
+        res.norm_error)
     if status:
         raise compiled.status_error(status, sim._mem[compiled.M_ERRVAL], sim._cfg)
     if bad < n:  # the reference raises its own message at the first bad sample
         fix = None if pos is None or np.isnan(pos[bad, 0]) else pos[bad]
         _checked_sample(t[bad], vel[bad], None if acc is None else acc[bad], fix,
                         t[bad - 1] if bad else None)
-    return SimulationResult(
-        t=t.copy(), orientation=rows[:, 1:5].copy(), error=rows[:, 5:9].copy(),
-        tilt=rows[:, 9].copy(), error_angles=rows[:, 10:13].copy(),
-        latitude=rows[:, 13].copy(), longitude=rows[:, 14].copy(),
-        norm_error=rows[:, 15].copy())
+    return res
 
 
 def _first_bad_sample(t, vel, acc, pos) -> int:
@@ -368,7 +384,7 @@ def _first_bad_sample(t, vel, acc, pos) -> int:
         bad |= ~np.all(np.isfinite(acc), axis=1)
     if pos is not None:
         given = ~np.isnan(pos[:, 0])
-        bad |= given & (~np.all(np.isfinite(pos), axis=1) | (np.abs(pos[:, 0]) > 90.0))
+        bad |= given & (~np.all(np.isfinite(pos), axis=1) | (np.abs(pos[:, 0]) > POLAR_LIMIT_DEG))
     hits = np.flatnonzero(bad)
     return int(hits[0]) if hits.size else t.shape[0]
 
@@ -381,8 +397,9 @@ def _checked_sample(t, velocity_enu, acceleration_enu, position, t_last):
         _finite_vector('acceleration_enu', acceleration_enu)[:2]
     if position is not None:
         lat_deg, lon_deg = (float(x) for x in position)
-        if not (math.isfinite(lat_deg) and math.isfinite(lon_deg)) or abs(lat_deg) > 90.0:
-            raise ValueError(f'position must be finite (lat, lon) degrees, got {position!r}')
+        if not (math.isfinite(lat_deg) and math.isfinite(lon_deg)) or abs(lat_deg) > POLAR_LIMIT_DEG:
+            raise ValueError(f'position must be finite (lat, lon) degrees with |lat| <= '
+                             f'{POLAR_LIMIT_DEG}, got {position!r}')
     if not math.isfinite(t):
         raise ValueError(f'sample time must be finite, got {t!r}')
     if t_last is not None and t <= t_last:
@@ -419,7 +436,7 @@ def _fast_sample(t, velocity_enu, acceleration_enu, position, t_last):
         if has_pos:
             lat, lon = position
             lat, lon = float(lat), float(lon)
-            if not (isfinite(lat) and isfinite(lon)) or abs(lat) > 90.0:
+            if not (isfinite(lat) and isfinite(lon)) or abs(lat) > POLAR_LIMIT_DEG:
                 return None
     except (TypeError, ValueError):
         return None

@@ -1,0 +1,222 @@
+"""Ensembles: M platforms over the same base motion, with per-member initial errors or bodies.
+
+The base motion, the pivot's track and the reference kinematics at every RK4 stage do not depend
+on the platform's attitude, so they are computed once per block of samples and shared by all
+members (``compiled.track_block``); each member then only integrates its attitude
+(``compiled.members_block``, parallel over members).  Every member's numbers are those of a
+single :func:`gyro_platform.simulate` run with the member's parameters (tested).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gyro_platform.core import compiled
+from gyro_platform.core.dynamics import make_dynamics
+from gyro_platform.core.earth import Earth
+from gyro_platform.core.parameters import ParameterError, validate_params
+from gyro_platform.core.simulator import _checked_sample, _first_bad_sample
+from gyro_platform.core.systems import build_system
+
+KEEP = ('all', 'tilt', 'summary')
+# Parameters that shape the shared track: members that differ in one get a track of their own.
+TRACK_PARAMETERS = ('earth_radius', 'gravity', 'earth_rate', 'initial_latitude',
+                    'initial_longitude', 'max_step')
+BLOCK_STEPS = 4096  # RK4 steps of kinematics kept at a time (4096 x 5 x 13 x 8 B = 2 MB)
+
+
+@dataclass
+class EnsembleResult:
+    """Outputs of :func:`simulate_ensemble` for M members at N sample times.
+
+    Always: ``t`` (N,) s; ``latitude``, ``longitude`` (N,) deg of the shared track (members
+    with their own track parameters: those of member 0); ``max_tilt`` (M,) rad and
+    ``max_tilt_time`` (M,) s; ``final_orientation``, ``final_error`` (M, 4) w,x,y,z,
+    ``final_tilt`` (M,) rad, ``final_error_angles`` (M, 3) rad at the last sample;
+    ``max_norm_error`` (M,).  With keep='all': ``orientation``, ``error`` (M, N, 4),
+    ``tilt`` (M, N), ``error_angles`` (M, N, 3); with keep='tilt': ``tilt`` only.
+    """
+
+    t: np.ndarray
+    latitude: np.ndarray
+    longitude: np.ndarray
+    max_tilt: np.ndarray
+    max_tilt_time: np.ndarray
+    final_orientation: np.ndarray
+    final_error: np.ndarray
+    final_tilt: np.ndarray
+    final_error_angles: np.ndarray
+    max_norm_error: np.ndarray
+    orientation: np.ndarray | None = None
+    error: np.ndarray | None = None
+    tilt: np.ndarray | None = None
+    error_angles: np.ndarray | None = None
+
+
+def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=None, *,
+                      initial_error=None, initial_error_rate=None,
+                      overrides: dict | None = None, keep: str = 'summary') -> EnsembleResult:
+    """Simulate M platforms over one sampled base motion (compiled, parallel over members).
+
+    Parameters
+    ----------
+    params : dict
+        Parameters shared by all members (see :class:`gyro_platform.Simulator`).
+    t, velocity_enu, acceleration_enu
+        As for :func:`gyro_platform.simulate`: (N,) s, (N, 3) m/s ENU, (N, 3) m/s² or None.
+    initial_error : (M, 3) array_like, optional
+        Per-member rotation vector (rad, ideal axes) from the ideal to the actual frame.
+    initial_error_rate : (M, 3) array_like, optional
+        Per-member error rate (rad/s, ideal axes).
+    overrides : dict of str to (M,) array_like, optional
+        Per-member values of numeric parameters, e.g. ``{'equatorial_inertia': ...}`` for a
+        sweep of the tuning ratio I1/(lm R).
+    keep : {'summary', 'tilt', 'all'}
+        What per-sample outputs to keep: none (memory O(M)), the tilt (M, N), or everything.
+
+    Raises
+    ------
+    ParameterError
+        For a bad parameter of any member (the message names the member).
+    ValueError
+        For inconsistent shapes or bad samples (the reference path's message).
+    """
+    if keep not in KEEP:
+        raise ValueError(f"keep must be one of {', '.join(map(repr, KEEP))}, got {keep!r}")
+    t = np.ascontiguousarray(t, dtype=float)
+    vel = np.asarray(velocity_enu, dtype=float)
+    n = t.shape[0]
+    if t.ndim != 1 or vel.shape != (n, 3) or n == 0:
+        raise ValueError(f't must be (N,) with N >= 1 and velocity_enu (N, 3); got {t.shape}, '
+                         f'{vel.shape}')
+    acc = None if acceleration_enu is None else np.asarray(acceleration_enu, dtype=float)
+    if acc is not None and acc.shape != (n, 3):
+        raise ValueError(f'acceleration_enu must be (N, 3), got {acc.shape}')
+    members = _member_parameters(params, initial_error, initial_error_rate, overrides)
+    bad = _first_bad_sample(t, vel, acc, None)
+    if bad < n:
+        _checked_sample(t[bad], vel[bad], None if acc is None else acc[bad], None,
+                        t[bad - 1] if bad else None)
+    cfgs = np.array([_config(p, i) for i, p in enumerate(members)])
+    m_count = len(members)
+    res = EnsembleResult(
+        t=t.copy(), latitude=np.zeros(n), longitude=np.zeros(n), max_tilt=np.zeros(m_count),
+        max_tilt_time=np.zeros(m_count), final_orientation=np.zeros((m_count, 4)),
+        final_error=np.zeros((m_count, 4)), final_tilt=np.zeros(m_count),
+        final_error_angles=np.zeros((m_count, 3)), max_norm_error=np.zeros(m_count))
+    if keep == 'all':
+        res.orientation, res.error = np.zeros((m_count, n, 4)), np.zeros((m_count, n, 4))
+        res.error_angles = np.zeros((m_count, n, 3))
+    if keep != 'summary':
+        res.tilt = np.zeros((m_count, n))
+    groups: dict[tuple, list[int]] = {}
+    for i, p in enumerate(members):
+        groups.setdefault(tuple(p[name] for name in TRACK_PARAMETERS), []).append(i)
+    vel2 = np.ascontiguousarray(vel[:, :2])
+    acc2 = np.zeros((1, 2)) if acc is None else np.ascontiguousarray(acc[:, :2])
+    for g, index in enumerate(groups.values()):
+        _run_group(members[index[0]], cfgs, np.array(index), t, vel2, acc2, acc is not None,
+                   keep, res, track_outputs=(g == 0))
+    return res
+
+
+def _member_parameters(params, initial_error, initial_error_rate, overrides) -> list[dict]:
+    """Validated parameter dicts, one per member."""
+    base = validate_params(params)
+    columns: dict[str, np.ndarray] = {}
+    for name, value in (overrides or {}).items():
+        if name in ('initial_error', 'initial_error_rate'):
+            raise ValueError(f'give {name} as its own (M, 3) argument, not in overrides')
+        columns[name] = np.asarray(value).reshape(-1)
+    for name, value in (('initial_error', initial_error),
+                        ('initial_error_rate', initial_error_rate)):
+        if value is not None:
+            arr = np.asarray(value, dtype=float)
+            if arr.ndim != 2 or arr.shape[1] != 3:
+                raise ValueError(f'{name} must be (M, 3), got {arr.shape}')
+            columns[name] = arr
+    sizes = {name: len(col) for name, col in columns.items()}
+    if len(set(sizes.values())) > 1:
+        raise ValueError(f'per-member arrays differ in length: {sizes}')
+    m_count = next(iter(sizes.values())) if sizes else 1
+    if m_count < 1:
+        raise ValueError('an ensemble needs at least one member')
+    members = []
+    for i in range(m_count):
+        p = dict(base)
+        for name, col in columns.items():
+            value = col[i]
+            p[name] = value.tolist() if isinstance(value, np.ndarray) else value.item()
+        try:
+            members.append(validate_params(p))
+        except ParameterError as err:
+            raise ParameterError(err.name, f'member {i}: {err}') from None
+    return members
+
+
+def _config(p: dict, member: int) -> np.ndarray:
+    """The compiled configuration vector of one member's parameters."""
+    earth = Earth(p['earth_radius'], p['gravity'], p['earth_rate'])
+    try:
+        system = build_system(p, earth)
+    except ParameterError as err:
+        raise ParameterError(err.name, f'member {member}: {err}') from None
+    dynamics = make_dynamics(system, earth, p['reference_trihedron'], 'second_order')
+    return compiled.make_config(dynamics, p)
+
+
+def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, t, vel, acc, has_acc, keep, res,
+               track_outputs: bool) -> None:
+    """Run the members ``index`` (which share their track parameters) into ``res``."""
+    n = t.shape[0]
+    cfg_g = np.ascontiguousarray(cfgs[index])
+    track_cfg = cfg_g[0]
+    mem = compiled.new_memory(p)
+    tail = np.zeros(3)
+    kin = np.zeros((BLOCK_STEPS, compiled.STAGES, compiled.KIN_SIZE))
+    init_kin = np.zeros((1, 2, compiled.KIN_SIZE))
+    m_count = len(index)
+    z_all = np.zeros((m_count, 8))
+    status = np.zeros(m_count, dtype=np.int64)
+    best = np.zeros((m_count, 3))
+    best[:, 0] = -1.0
+    final = np.zeros((m_count, 12))
+    keep_code = {'all': 2, 'tilt': 1, 'summary': 0}[keep]
+    dummy4, dummy3, dummy1 = np.zeros((1, 1, 4)), np.zeros((1, 1, 3)), np.zeros((1, 1))
+    ori = np.zeros((m_count, n, 4)) if keep == 'all' else dummy4
+    err = np.zeros((m_count, n, 4)) if keep == 'all' else dummy4
+    ang = np.zeros((m_count, n, 3)) if keep == 'all' else dummy3
+    tilt = np.zeros((m_count, n)) if keep != 'summary' else dummy1
+    done = 0
+    while done < n:
+        info = np.zeros((min(n - done, BLOCK_STEPS), compiled.INFO_SIZE))
+        st, val, count, _ = compiled.track_block(track_cfg, mem, tail, t, vel, acc, has_acc,
+                                                 done, info.shape[0], kin, info, init_kin)
+        if st:
+            raise compiled.status_error(st, val, track_cfg)
+        if count == 0:
+            raise ValueError(f'sample interval at t={t[done]!r} s needs more than '
+                             f'{BLOCK_STEPS} steps of max_step; raise max_step')
+        compiled.members_block(cfg_g, z_all, status, kin, info, init_kin, done, count,
+                               keep_code, ori, err, tilt, ang, best, final)
+        if track_outputs:
+            res.latitude[done:done + count] = info[:count, compiled.I_LAT]
+            res.longitude[done:done + count] = info[:count, compiled.I_LON]
+        failed = np.flatnonzero(status)
+        if failed.size:
+            m = failed[0]
+            raise ParameterError('angular_momentum', f'member {int(index[m])}: ' + str(
+                compiled.status_error(int(status[m]), best[m, 2], cfg_g[m])).split(': ', 1)[1])
+        done += count
+    res.max_tilt[index] = 2.0 * np.arctan(np.sqrt(best[:, 0]))
+    res.max_tilt_time[index] = t[best[:, 1].astype(np.int64)]
+    res.max_norm_error[index] = best[:, 2]
+    res.final_orientation[index] = final[:, 0:4]
+    res.final_error[index] = final[:, 4:8]
+    res.final_tilt[index] = final[:, 8]
+    res.final_error_angles[index] = final[:, 9:12]
+    if keep == 'all':
+        res.orientation[index], res.error[index], res.error_angles[index] = ori, err, ang
+    if keep != 'summary':
+        res.tilt[index] = tilt

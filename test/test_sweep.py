@@ -1,0 +1,38 @@
+"""gyro-platform sweep: table on stdout, a PNG of the spread, one-line errors."""
+import pytest
+
+from gyro_platform.cli import main
+
+
+def test_tuning_ratio_sweep_writes_plot(tmp_path, capsys):
+    out = tmp_path / 'sweep.png'
+    assert main(['sweep', '--scenario', 'circle', '--duration', '20', '--rate', '20',
+                 '--parameter', 'tuning_ratio', '--values', '0.5', '1.5', '5',
+                 '-o', str(out)]) == 0
+    text = capsys.readouterr().out
+    assert 'I1/(lm R)' in text and 'members: 5' in text
+    rows = [line.split() for line in text.splitlines() if line.strip()[:1].isdigit()]
+    assert len(rows) == 5
+    assert [float(r[0]) for r in rows] == [0.5, 0.75, 1.0, 1.25, 1.5]
+    assert all(float(r[1]) >= 1e-3 * (1 - 1e-12) for r in rows)  # at least the initial tilt
+    assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_monte_carlo(tmp_path, capsys):
+    out = tmp_path / 'mc.png'
+    assert main(['sweep', '--scenario', 'ship', '--duration', '10', '--rate', '10',
+                 '--monte-carlo', '8', '--seed', '3', '-o', str(out)]) == 0
+    assert 'members: 8' in capsys.readouterr().out
+    assert out.exists()
+
+
+def test_errors_are_one_line(tmp_path, capsys):
+    out = tmp_path / 'x.png'
+    out.write_bytes(b'keep')
+    assert main(['sweep', '--monte-carlo', '2', '-o', str(out)]) == 2
+    assert out.read_bytes() == b'keep'
+    assert main(['sweep', '-o', str(tmp_path / 'y.png')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(e.startswith('gyro-platform: error:') for e in err)
+    with pytest.raises(SystemExit):
+        main(['sweep', '--scenario', 'nowhere'])
