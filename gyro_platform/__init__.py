@@ -8,6 +8,13 @@ from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError  # noq
 from gyro_platform.core.simulator import (  # noqa: F401
     PlatformState, SimulationResult, Simulator, simulate,
 )
-from gyro_platform.core.ensemble import EnsembleResult, simulate_ensemble  # noqa: F401
+
+
+def __getattr__(name: str):
+    # Ensembles need numba; importing them lazily keeps `import gyro_platform` working without.
+    if name in ('simulate_ensemble', 'EnsembleResult'):
+        from gyro_platform.core import ensemble
+        return getattr(ensemble, name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 __version__ = '0.1.0'
