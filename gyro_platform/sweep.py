@@ -44,8 +44,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help=f'parameter to sweep ({TUNING_RATIO} or a numeric core parameter)')
     p.add_argument('--values', type=float, nargs=3, metavar=('START', 'STOP', 'COUNT'),
                    help='linear sweep values')
-    p.add_argument('--initial-tilt', type=float, default=1e-3,
-                   help='initial tilt about x for a sweep, rad (default: %(default)s)')
+    p.add_argument('--initial-tilt', type=float, default=0.0,
+                   help='initial tilt about x for a sweep, rad (default: %(default)s: the '
+                   'spread then shows what the base motion alone does to each member)')
     p.add_argument('-o', '--output', default='sweep.png', help='PNG file (default: %(default)s)')
     p.set_defaults(func=run)
     return p
