@@ -14,7 +14,12 @@ def test_tuning_ratio_sweep_writes_plot(tmp_path, capsys):
     rows = [line.split() for line in text.splitlines() if line.strip()[:1].isdigit()]
     assert len(rows) == 5
     assert [float(r[0]) for r in rows] == [0.5, 0.75, 1.0, 1.25, 1.5]
-    assert all(float(r[1]) >= 1e-3 * (1 - 1e-12) for r in rows)  # at least the initial tilt
+    tilt = [float(r[1]) for r in rows]
+    # From rest on its ideal motion, the Schuler-tuned member (ratio 1) stays level to round-off;
+    # the detuned ones are tilted by the circling base, more the further from tuning.
+    assert tilt[2] < 1e-12
+    assert min(tilt[0], tilt[1], tilt[3], tilt[4]) > 1e-9
+    assert tilt[0] > tilt[1] and tilt[4] > tilt[3]
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
