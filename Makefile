@@ -25,9 +25,10 @@ $(VENV)/.deps: requirements.txt
 $(STAMP): $(VENV)/.deps $(SOURCES)
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
 	@rm -rf build *.egg-info
-	@# Compile the numba kernels into the installed package's cache once (about 15 s), so the
+	@# Compile the numba kernels into the installed package's cache once (1-2 min), so the
 	@# node, the CLI and the tests start warm.  After the install: reinstalling invalidates it.
 	cd /tmp && $(CURDIR)/$(PY) -c 'from gyro_platform.core.compiled import warm; warm()'
+	cd /tmp && $(CURDIR)/$(PY) -c 'from gyro_platform.replay import warm; warm()'
 	@touch $@
 
 test: $(STAMP)

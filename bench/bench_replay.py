@@ -2,14 +2,15 @@
 
 Prints, side by side:
 
-* the time merely to decode the bag with mcap-ros2-support (the floor of any Python reader);
-* ``gyro_platform.replay.replay`` end to end with the real core Simulator;
-* the same with a trivial STAND-IN simulator (bench only, clearly labelled): the per-sample
-  overhead of reading, gating, building and writing messages, i.e. the ceiling a compiled
-  simulator could reach;
-* peak RSS of each run (each in a fresh child process) for a 10-minute and a 60-minute bag,
-  to show memory is flat in the bag's length.
+* the time merely to decode the bag with mcap-ros2-support (per-message Python decoding);
+* the reference replay (per message, ``bulk=False``) on a 5-minute slice (labelled);
+* the bulk replay (compiled gate + simulator, a chunk at a time; what ``replay`` chooses)
+  end to end on the 10- and the 60-minute bag;
+* peak RSS of each run (each in a fresh child process), to show memory is flat in the bag's
+  length.
 
+Input samples = velocity + acceleration messages; a 100 Hz tick is one of each, and the
+output bag gets five messages per tick (the two inputs copied plus three outputs).
 ``BENCH_REPLAY_MINUTES`` (default 60) scales the long bag, for a quick look.
 """
 from __future__ import annotations
@@ -81,6 +82,11 @@ def child(kind: str, bag: str, out: str) -> None:
     import gyro_platform.replay  # noqa: F401
     from gyro_platform.ros import messages  # noqa: F401
     import gyro_platform.core.pipeline  # noqa: F401
+    load = 0.0
+    if kind == 'bulk':   # numba loads its cached machine code on first call: a fixed cost
+        t0 = time.perf_counter()
+        gyro_platform.replay.warm()
+        load = time.perf_counter() - t0
     t0 = time.perf_counter()
     if kind == 'decode':
         n = 0
@@ -93,11 +99,12 @@ def child(kind: str, bag: str, out: str) -> None:
     else:
         from gyro_platform.replay import replay
         sim = StandInSimulator() if kind == 'standin' else None
-        summary = replay(bag, out, {}, progress=False, simulator=sim)
+        summary = replay(bag, out, {}, progress=False, simulator=sim,
+                         bulk=True if kind == 'bulk' else False)
         n = summary.input_samples
     wall = time.perf_counter() - t0
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # KiB -> MiB
-    print(json.dumps({'n': n, 'wall_s': wall, 'peak_rss_mib': rss}))
+    print(json.dumps({'n': n, 'wall_s': wall, 'peak_rss_mib': rss, 'load_s': load}))
 
 
 def _run_child(kind: str, bag: str, out: str) -> dict:
@@ -108,12 +115,12 @@ def _run_child(kind: str, bag: str, out: str) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def main() -> None:
+def main(argv=None) -> None:
     """Generate the bags, run every measurement, print a table."""
     minutes = float(os.environ.get('BENCH_REPLAY_MINUTES', '60'))
     with tempfile.TemporaryDirectory(prefix='bench_replay_') as tmp:
         bags = {}
-        for m in sorted({min(10.0, minutes), minutes}):
+        for m in sorted({min(5.0, minutes), min(10.0, minutes), minutes}):
             label = f'{m:g} min'
             path = os.path.join(tmp, f'base_{m:g}min')
             if True:
@@ -126,14 +133,18 @@ def main() -> None:
                       f'serialization), {size / 2**20:.1f} MiB')
             bags[label] = path
         rows = []
-        runs = [('decode', 'decode only (mcap-ros2-support)'),
-                ('standin', 'replay, STAND-IN simulator (overhead ceiling)'),
-                ('real', 'replay, core Simulator (numpy)')]
-        for label, path in bags.items():
-            for kind, name in runs:
-                out = os.path.join(tmp, f'out_{kind}_{os.path.basename(path)}')
-                r = _run_child(kind, path, out)
-                rows.append((label, name, r))
+        short, *_, long_ = bags
+        plan = [(long_, 'decode', 'decode only (mcap-ros2-support)'),
+                (short, 'real', 'REFERENCE replay (per message), 5-min slice'),
+                (short, 'bulk', 'bulk replay (compiled, per chunk)')]
+        plan += [(label, 'bulk', 'bulk replay (compiled, per chunk)')
+                 for label in bags if label != short]
+        _run_child('bulk', bags[short], os.path.join(tmp, 'warm_up'))  # load the kernel cache
+        for label, kind, name in plan:
+            path = bags[label]
+            out = os.path.join(tmp, f'out_{kind}_{os.path.basename(path)}')
+            r = _run_child(kind, path, out)
+            rows.append((label, name, r))
         print()
         print(f"{'bag':<8} {'run':<48} {'input samples':>13} {'wall s':>8} "
               f"{'samples/s':>11} {'x real time':>11} {'µs/sample':>9} {'peak RSS MiB':>12}")
@@ -142,8 +153,13 @@ def main() -> None:
             realtime = (r['n'] / 2 / RATE_HZ) / r['wall_s']
             print(f"{label:<8} {name:<48} {r['n']:>13,} {r['wall_s']:>8.2f} {rate:>11,.0f} "
                   f"{realtime:>11,.0f} {1e6 / rate:>9.2f} {r['peak_rss_mib']:>12.1f}")
-        print('input samples = velocity + acceleration messages (2 per 10 ms step); '
+        print('input samples = velocity + acceleration messages (2 per 10 ms tick); '
               '"x real time" = bag duration / wall time; decode-only counts messages decoded.')
+        loads = [r['load_s'] for _, _, r in rows if r['load_s']]
+        print(f'bulk: loading the cached numba kernels once per process took '
+              f'{min(loads):.2f}-{max(loads):.2f} s (not in the wall times above).')
+        print('ticks/s = samples/s / 2; the output bag gets 5 messages per tick.  Peak RSS of '
+              'the bulk runs: compare the 10- and 60-minute rows (flat = bounded by chunks).')
 
 
 if __name__ == '__main__':

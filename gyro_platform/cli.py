@@ -56,7 +56,7 @@ def cmd_replay(args) -> int:
                      velocity_topic=args.velocity_topic,
                      acceleration_topic=args.acceleration_topic,
                      fix_topic=args.fix_topic,
-                     progress=not args.quiet)
+                     progress=not args.quiet, bulk=False if args.no_bulk else None)
     if not args.quiet:
         print(summary.text())
     return 0
@@ -116,6 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='AccelStamped input topic (default: %(default)s)')
     p.add_argument('--fix-topic', default='/base/fix',
                    help='NavSatFix input topic (default: %(default)s)')
+    p.add_argument('--no-bulk', action='store_true',
+                   help='use the per-message reference replay instead of the compiled bulk path')
     p.add_argument('-q', '--quiet', action='store_true',
                    help='no progress bar and no summary')
     p.set_defaults(func=cmd_replay)

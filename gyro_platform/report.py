@@ -20,6 +20,7 @@ import numpy as np
 
 from gyro_platform.bag import cdr
 from gyro_platform.bag.reader import BagReader, BagReadError
+from gyro_platform.ros.messages import fix_is_usable
 
 BAND_S = (600.0, 4 * 3600.0)
 EARTH_RADIUS = 6_371_000.0
@@ -146,7 +147,7 @@ def report(bag: str, out_dir: str | None = None, *, orientation_topic: str = '/p
             if decoded is None:
                 continue
             _, status, lat, lon = decoded
-            if status >= 0 and math.isfinite(lat) and math.isfinite(lon):
+            if fix_is_usable(status) and math.isfinite(lat) and math.isfinite(lon):
                 fix_lat.append(lat)
                 fix_lon.append(lon)
         else:

@@ -120,3 +120,24 @@ def test_backend_choice():
         Simulator({}, form='first_order', backend='compiled')
     with pytest.raises(ValueError, match='backend must be one of'):
         Simulator({}, backend='fortran')
+
+
+def test_batch_rejects_bad_samples_with_reference_messages():
+    t, vel, acc = manoeuvre(4, n=20)
+    cases = []
+    bad = vel.copy()
+    bad[5, 2] = np.inf
+    cases.append(((t, bad, acc, None), 'velocity_enu must be 3 finite'))
+    bad = acc.copy()
+    bad[7, 0] = np.nan
+    cases.append(((t, vel, bad, None), 'acceleration_enu must be 3 finite'))
+    bad = t.copy()
+    bad[9] = bad[8]
+    cases.append(((bad, vel, acc, None), 'does not increase'))
+    pos = np.full((len(t), 2), np.nan)
+    pos[3] = (90.5, 0.0)  # beyond the polar limit
+    cases.append(((t, vel, acc, pos), 'position must be finite'))
+    for args, message in cases:
+        for backend in ('compiled', 'numpy'):
+            with pytest.raises(ValueError, match=message):
+                simulate({}, *args, backend=backend)

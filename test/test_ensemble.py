@@ -76,3 +76,21 @@ def test_bad_input():
     bad[4, 0] = np.nan
     with pytest.raises(ValueError, match='velocity_enu must be 3 finite'):
         simulate_ensemble({}, t, bad)
+
+
+def test_members_across_chunks_and_failure():
+    """More members than one vectorised chunk (compiled.MEMBER_CHUNK): the padding is dropped
+    and the members past the first chunk are still single runs; a failing member is named."""
+    from gyro_platform.core import compiled
+    t, vel, acc = circle(n=40)
+    m_count = compiled.MEMBER_CHUNK + 3
+    err = np.random.default_rng(2).normal(0, 0.01, (m_count, 3))
+    ens = simulate_ensemble({'max_step': 0.05}, t, vel, acc, initial_error=err, keep='tilt')
+    assert ens.tilt.shape == (m_count, len(t)) and ens.max_tilt.shape == (m_count,)
+    for m in (0, compiled.MEMBER_CHUNK - 1, compiled.MEMBER_CHUNK, m_count - 1):
+        single = simulate({'max_step': 0.05, 'initial_error': err[m].tolist()}, t, vel, acc)
+        assert np.max(np.abs(ens.tilt[m] - single.tilt)) <= AGREE
+        assert abs(ens.final_tilt[m] - single.tilt[-1]) <= AGREE
+    with pytest.raises(ParameterError, match='member 1: 2H'):
+        simulate_ensemble({'system': 'gyrohorizoncompass'}, t, vel, acc,
+                          overrides={'angular_momentum': [1e9, 1e-3]})

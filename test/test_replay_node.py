@@ -86,7 +86,8 @@ def test_replay_equals_live_node(tmp_path, ros, launch):
     node.stop()
 
     out = tmp_path / 'replayed'
-    replay(bag, out, load_params_file(params), progress=False)
+    summary = replay(bag, out, load_params_file(params), progress=False)
+    assert summary.path == 'bulk'          # the automatic choice; the bulk path equals the node
     replayed = {}
     for topic, _, log_time, m in BagReader(out).messages(list(outputs)):
         replayed.setdefault(topic, []).append(m)

@@ -41,7 +41,12 @@ FORM_SECOND, FORM_GYROCOMPASS = 0, 1
 
 # ---- memory vector: sample history and flags of one simulator
 M_NH, M_T, M_V, M_APREV, M_HAS_APREV, M_Y_VALID, M_LAT0, M_LON0 = 0, 1, 5, 13, 15, 16, 17, 18
-M_ERRVAL, MEM_SIZE = 19, 20
+M_ERRVAL = 19
+# caches that only save work: the kinematics at the last committed sample (KIN_FULL values,
+# kinematics()[2:]) and the sine/cosine anchor of :func:`make_anchor` (ANCHOR_SIZE values)
+M_KIN_VALID, M_KIN, M_ANCHOR_VALID, M_ANCHOR = 20, 21, 37, 38
+KIN_FULL, ANCHOR_SIZE = 16, 8
+MEM_SIZE = M_ANCHOR + ANCHOR_SIZE
 STATE_SIZE = 11
 # work rows: the new history's times and velocities (east, north interleaved)
 W_T, W_V, WORK_ROWS, WORK_WIDTH = 0, 1, 2, 8
@@ -54,14 +59,18 @@ O_LAT, O_LON, O_NORM, O_N, O_H = 13, 14, 15, 16, 17
 OUT_SIZE = 18
 
 # ---- status codes (the Python side turns them into the reference's exceptions)
-OK, ERR_POLE, ERR_SLOW, ERR_ANGULAR_MOMENTUM = 0, 1, 2, 3
+OK, ERR_POLE, ERR_SLOW, ERR_ANGULAR_MOMENTUM, ERR_INPUT = 0, 1, 2, 3, 4
 
 # error_model='numpy': no zero-division branch on every '/' (a 2x difference here).
-jit = njit(cache=True, error_model='numpy')
+# fastmath 'contract' only: a*b + c may become one FMA (one rounding instead of two; the
+# numpy agreement stays ~1e-15).  The flags that assume no NaN/inf or reassociate sums are
+# left out: NaN marks "no fix" and failures.
+FM = {'contract'}
+jit = njit(cache=True, error_model='numpy', fastmath=FM)
 # Helpers that take arrays are inlined at the numba IR level: a call boundary costs the
 # reference counting of every array argument (atomic operations, ~100 ns a step here).  The
 # others pass tuples, by value; the configuration too (:func:`config_tuple`).
-jit_inline = njit(cache=True, error_model='numpy', inline='always')
+jit_inline = njit(cache=True, error_model='numpy', inline='always', fastmath=FM)
 
 POLAR_LIMIT = math.radians(POLAR_LIMIT_DEG)
 MIN_SPEED2 = DARBOUX_MIN_SPEED ** 2
@@ -70,7 +79,7 @@ NAN = math.nan
 
 
 # =========================================================================== kinematics
-@jit
+@jit_inline
 def sincos_near(x, x0, s0, c0):
     """(sin x, cos x) from s0 = sin x0, c0 = cos x0: a short series when x is near x0.
 
@@ -87,7 +96,7 @@ def sincos_near(x, x0, s0, c0):
     return math.sin(x), math.cos(x)
 
 
-@jit
+@jit_inline
 def half_angle(c, s):
     """(cos θ/2, sin θ/2) for θ = atan2(s, c) in (-π, π], from its cosine and sine."""
     if c >= 0.0:
@@ -97,7 +106,7 @@ def half_angle(c, s):
     return s / (2.0 * sh), sh
 
 
-@jit
+@jit_inline
 def frame_half_angles(cfg, chf, shf, cd, sd):
     """Half-angle cosines and sines of the trihedron's and the ideal frame's azimuths.
 
@@ -121,14 +130,14 @@ def frame_half_angles(cfg, chf, shf, cd, sd):
     return ch, sh, 1.0, 0.0
 
 
-@jit
+@jit_inline
 def failed_kinematics(status, value):
     """The :func:`kinematics` tuple of a failure: the status, its value, NaNs."""
     return (status, value, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN,
             NAN, NAN, NAN)
 
 
-@jit
+@jit_inline
 def kinematics(cfg, ve, vn, dve, dvn, ddve, ddvn, lat, s, c, cpf, spf):
     """Reference kinematics and tail rates at one instant (earth.absolute_motion + trihedra).
 
@@ -196,7 +205,7 @@ def kinematics(cfg, ve, vn, dve, dvn, ddve, ddvn, lat, s, c, cpf, spf):
             -r0g, dlat, ve * inv_r * inv_c)
 
 
-@jit
+@jit_inline
 def spin(cfg, r0_d, dr0_d):
     """(r, r') of the spin law (rad/s, rad/s²)."""
     if cfg[C_SPIN] == 1.0:
@@ -204,14 +213,14 @@ def spin(cfg, r0_d, dr0_d):
     return cfg[C_SPIN_RATE], 0.0
 
 
-@jit
+@jit_inline
 def rate_z_in_instrument(l0, l1, l2, l3, x, y, z):
     """(A v)_z: the third instrument component of a vector v given in reference axes."""
     return (2.0 * (l1 * l3 + l0 * l2) * x + 2.0 * (l2 * l3 - l0 * l1) * y
             + (l0 * l0 - l1 * l1 - l2 * l2 + l3 * l3) * z)
 
 
-@jit
+@jit_inline
 def project_rate(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0, r):
     """λ' put back on λ·λ' = 0 and C(3.11) with spin r; λ unit.  Returns λ' (4 floats)."""
     u1 = 2.0 * (l0 * d1 - l1 * d0 - l2 * d3 + l3 * d2)
@@ -223,7 +232,7 @@ def project_rate(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0, r):
             0.5 * (l0 * u3 + l1 * u2 - l2 * u1))
 
 
-@jit
+@jit_inline
 def accel_second_order(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0, dp0, dq0, dr0,
                        w1, w2, w3, a, lmk, g, r, dr):
     """Λ'' of C(4.10): -A Λ' - B Λ + χ Λ, with A, B of C(4.10)-(4.11) and χ of C(4.6)."""
@@ -258,7 +267,7 @@ def accel_second_order(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0, dp0, dq0, dr0
             -ad2 - b2 + chi * l2, -ad3 - b3 + chi * l3)
 
 
-@jit
+@jit_inline
 def rates_gyrocompass(l0, l1, l2, l3, lam4, p0, q0, r0, w1, w2, w3, lm, R, g):
     """(λ', λ4') of the gyrohorizoncompass C(2.1)-(2.2): p ≡ 0, q = λ4/(lm R),
     r = -M_x/λ4."""
@@ -298,7 +307,7 @@ def multiply(a0, a1, a2, a3, b0, b1, b2, b3):
             a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
 
 
-@jit
+@jit_inline
 def wrap(angle):
     """Wrap to (-π, π] (within 1 ulp of π of quaternion._wrap, which rounds via π)."""
     if -math.pi < angle <= math.pi:
@@ -323,7 +332,7 @@ def initial_attitude(cfg, ch, sh, chi, shi, r0, r0_d):
     return lam[0], lam[1], lam[2], lam[3], 0.5 * d[0], 0.5 * d[1], 0.5 * d[2], 0.5 * d[3]
 
 
-@jit
+@jit_inline
 def substeps(interval, max_step):
     """⌈interval/max_step⌉ (1e-9 slack), at least 1 (integrate.substeps)."""
     return max(1, math.ceil(interval / max_step - 1e-9))
@@ -339,7 +348,7 @@ def config_tuple(cfg):
 
 
 # =========================================================================== base motion
-@jit
+@jit_inline
 def hermite(hc, tau):
     """(ve, vn, ve', vn', ve'', vn'') at tau s into the interval; hc = (c0e, c0n, ... c3n)."""
     ve = hc[0] + tau * (hc[2] + tau * (hc[4] + tau * hc[6]))
@@ -351,7 +360,7 @@ def hermite(hc, tau):
     return ve, vn, dve, dvn, ddve, ddvn
 
 
-@jit
+@jit_inline
 def hermite_coefficients(h, v0e, v0n, a0e, a0n, v1e, v1n, a1e, a1n):
     """base_motion.HermiteInterval: the cubic through (v0, a0) and (v1, a1) over h s."""
     inv_h = 1.0 / h
@@ -425,7 +434,7 @@ def commit_history(mem, work, count, ae, an):
 
 
 # =========================================================================== the track
-@jit
+@jit_inline
 def make_anchor(cfg, psi, lat):
     """(ψ0, sin ψ0, cos ψ0, φ0, sin φ0, cos φ0, cos ψ0/2, sin ψ0/2) at an interval's
     start."""
@@ -436,7 +445,52 @@ def make_anchor(cfg, psi, lat):
             chf, shf)
 
 
-@jit
+ANCHOR_REACH = 5e-4  # rad: stages stay well within sincos_near's 1e-3 series range
+
+
+@jit_inline
+def anchor_for(cfg, mem, psi, lat):
+    """The anchor kept in ``mem`` while ψ_free and φ stay within ANCHOR_REACH of it, else a
+    new one: the sines and cosines of an anchor are library calls, four per new anchor."""
+    a = M_ANCHOR
+    if (mem[M_ANCHOR_VALID] != 0.0 and abs(psi - mem[a]) < ANCHOR_REACH
+            and abs(lat - mem[a + 3]) < ANCHOR_REACH):
+        return (mem[a], mem[a + 1], mem[a + 2], mem[a + 3], mem[a + 4], mem[a + 5],
+                mem[a + 6], mem[a + 7])
+    return make_anchor(cfg, psi, lat)
+
+
+@jit_inline
+def keep_caches(mem, anchor, kin):
+    """Store the anchor and the kinematics at the committed sample (see M_KIN)."""
+    for j in range(ANCHOR_SIZE):
+        mem[M_ANCHOR + j] = anchor[j]
+    mem[M_ANCHOR_VALID] = 1.0
+    k = M_KIN  # kin is heterogeneous (an int status first): no loop over it
+    mem[k], mem[k + 1], mem[k + 2], mem[k + 3] = kin[2], kin[3], kin[4], kin[5]
+    mem[k + 4], mem[k + 5], mem[k + 6], mem[k + 7] = kin[6], kin[7], kin[8], kin[9]
+    mem[k + 8], mem[k + 9], mem[k + 10], mem[k + 11] = kin[10], kin[11], kin[12], kin[13]
+    mem[k + 12], mem[k + 13], mem[k + 14], mem[k + 15] = kin[14], kin[15], kin[16], kin[17]
+    mem[M_KIN_VALID] = 1.0
+
+
+@jit_inline
+def kept_kinematics(mem):
+    """The :func:`kinematics` tuple stored by :func:`keep_caches`."""
+    k = M_KIN
+    return (OK, 0.0, mem[k], mem[k + 1], mem[k + 2], mem[k + 3], mem[k + 4], mem[k + 5],
+            mem[k + 6], mem[k + 7], mem[k + 8], mem[k + 9], mem[k + 10], mem[k + 11],
+            mem[k + 12], mem[k + 13], mem[k + 14], mem[k + 15])
+
+
+@jit_inline
+def jerk_dependent(cfg):
+    """Whether the kinematics depend on v'' (Darboux r0', or the Darboux spin law's r'):
+    then they jump at a sample, where the Hermite pieces meet with different v''."""
+    return cfg[C_TRI] == 1.0 or cfg[C_SPIN] == 1.0
+
+
+@jit_inline
 def kinematics_at(cfg, hc, tau, psi_free, lat, anchor):
     """:func:`kinematics` at tau s into the interval for the tail (ψ_free, φ)."""
     ve, vn, dve, dvn, ddve, ddvn = hermite(hc, tau)
@@ -448,7 +502,7 @@ def kinematics_at(cfg, hc, tau, psi_free, lat, anchor):
     return kinematics(cfg, ve, vn, dve, dvn, ddve, ddvn, lat, s, co, cpf, spf)
 
 
-@jit
+@jit_inline
 def attitude_kinematics(kin):
     """The fields of a :func:`kinematics` tuple the attitude needs: (p0, q0, r0, p0', q0',
     r0', w1, w2, w3, cos ψ_d, sin ψ_d, r0_d, r0_d')."""
@@ -499,7 +553,7 @@ def track_step(cfg, hc, tau, h, tau_end, tail, anchor):
 
 
 # =========================================================================== the attitude
-@jit
+@jit_inline
 def attitude_rates(cfg, z, k):
     """(λ', Λ'') of C(4.10), or (λ', λ4', 0, 0, 0) of the gyrohorizoncompass; z = (λ, Λ' or
     λ4), k = :func:`attitude_kinematics` at the stage."""
@@ -514,14 +568,14 @@ def attitude_rates(cfg, z, k):
     return (z[4], z[5], z[6], z[7], a4, a5, a6, a7)
 
 
-@jit
+@jit_inline
 def axpy8(z, f, k):
     """z + f k for 8-tuples."""
     return (z[0] + f * k[0], z[1] + f * k[1], z[2] + f * k[2], z[3] + f * k[3],
             z[4] + f * k[4], z[5] + f * k[5], z[6] + f * k[6], z[7] + f * k[7])
 
 
-@jit
+@jit_inline
 def attitude_step(cfg, z, h, kins):
     """One RK4 step of the attitude z (8-tuple) with the track's kinematics, then the
     renormalisation and (C(4.10)) the λ' projection.  Returns (z, ||λ| - 1| before)."""
@@ -532,7 +586,7 @@ def attitude_step(cfg, z, h, kins):
     return combine_and_project(cfg, z, h, k1, k2, k3, k4, kins[4])
 
 
-@jit
+@jit_inline
 def combine_and_project(cfg, z, h, k1, k2, k3, k4, k):
     """z + h/6 (k1 + 2 k2 + 2 k3 + k4), λ renormalised, λ' projected with the kinematics k
     at the step's end (C(4.10) only).  Returns (z, ||λ| - 1| before)."""
@@ -555,33 +609,32 @@ def combine_and_project(cfg, z, h, k1, k2, k3, k4, k):
     return (l0, l1, l2, l3, d0, d1, d2, d3), abs(norm - 1.0)
 
 
-@jit
-def joint_step(cfg, hc, tau, h, tau_end, tail, anchor, z):
+@jit  # not inlined: one compiled copy shared by every caller (compile time)
+def joint_step(cfg, hc, tau, h, tau_end, tail, anchor, z, kin):
     """:func:`track_step` then :func:`attitude_step`, interleaved stage by stage: the same
     numbers, but the two dependency chains overlap in the CPU.
 
-    Returns (status, value, new tail, new z, ||λ| - 1|, kinematics at tau_end).
+    ``kin`` is the :func:`kinematics` at (tau, tail): the previous step's end, which the
+    reference recomputes.  Returns (status, value, new tail, new z, ||λ| - 1|, the
+    :func:`kinematics` at tau_end).
     """
     y0, y1, y2 = tail
     f = 0.5 * h
-    kin = kinematics_at(cfg, hc, tau, y0, y1, anchor)
-    if kin[0] != OK:
-        return kin[0], kin[1], tail, z, 0.0, NO_KIN
     a1, b1, c1 = kin[15], kin[16], kin[17]
     kin2 = kinematics_at(cfg, hc, tau + f, y0 + f * a1, y1 + f * b1, anchor)
     k1 = attitude_rates(cfg, z, attitude_kinematics(kin))
     if kin2[0] != OK:
-        return kin2[0], kin2[1], tail, z, 0.0, NO_KIN
+        return kin2[0], kin2[1], tail, z, 0.0, kin2
     a2, b2, c2 = kin2[15], kin2[16], kin2[17]
     kin3 = kinematics_at(cfg, hc, tau + f, y0 + f * a2, y1 + f * b2, anchor)
     k2 = attitude_rates(cfg, axpy8(z, f, k1), attitude_kinematics(kin2))
     if kin3[0] != OK:
-        return kin3[0], kin3[1], tail, z, 0.0, NO_KIN
+        return kin3[0], kin3[1], tail, z, 0.0, kin3
     a3, b3, c3 = kin3[15], kin3[16], kin3[17]
     kin4 = kinematics_at(cfg, hc, tau + h, y0 + h * a3, y1 + h * b3, anchor)
     k3 = attitude_rates(cfg, axpy8(z, f, k2), attitude_kinematics(kin3))
     if kin4[0] != OK:
-        return kin4[0], kin4[1], tail, z, 0.0, NO_KIN
+        return kin4[0], kin4[1], tail, z, 0.0, kin4
     a4, b4, c4 = kin4[15], kin4[16], kin4[17]
     g = h / 6.0
     new = (y0 + g * (a1 + 2.0 * a2 + 2.0 * a3 + a4), y1 + g * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
@@ -589,10 +642,9 @@ def joint_step(cfg, hc, tau, h, tau_end, tail, anchor, z):
     kin5 = kinematics_at(cfg, hc, tau_end, new[0], new[1], anchor)
     k4 = attitude_rates(cfg, axpy8(z, h, k3), attitude_kinematics(kin4))
     if kin5[0] != OK:
-        return kin5[0], kin5[1], tail, z, 0.0, NO_KIN
-    k_end = attitude_kinematics(kin5)
-    z, err = combine_and_project(cfg, z, h, k1, k2, k3, k4, k_end)
-    return OK, 0.0, new, z, err, k_end
+        return kin5[0], kin5[1], tail, z, 0.0, kin5
+    z, err = combine_and_project(cfg, z, h, k1, k2, k3, k4, attitude_kinematics(kin5))
+    return OK, 0.0, new, z, err, kin5
 
 
 @jit
@@ -632,7 +684,7 @@ def initial_attitude_state(cfg, k):
 
 
 # =========================================================================== outputs
-@jit
+@jit_inline
 def outputs(l0, l1, l2, l3, c, s, ci, si):
     """Dynamics.outputs + quaternion.tilt_angle + quaternion.swing_twist.
 
@@ -664,7 +716,7 @@ def outputs(l0, l1, l2, l3, c, s, ci, si):
     return o0, o1, o2, o3, e0, e1, e2, e3, tilt, ax, ay, wrap(psi_t)
 
 
-@jit
+@jit_inline
 def degrees_lat_lon(lat, lon):
     """(latitude, longitude wrapped to [-180, 180)) in degrees (Simulator._state)."""
     lon_deg = math.degrees(lon)
@@ -734,33 +786,39 @@ def step_sample(cfg, mem, y, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix
         z = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7])
     n = substeps(t - t_prev, cfg[C_MAX_STEP])
     h = (t - t_prev) / n
-    anchor = make_anchor(cfg, tail[0], tail[1])
+    anchor = anchor_for(cfg, mem, tail[0], tail[1])
+    if mem[M_Y_VALID] != 0.0 and mem[M_KIN_VALID] != 0.0 and not jerk_dependent(cfg):
+        kin = kept_kinematics(mem)  # the last sample's end: v, v' and the tail are continuous
+    else:
+        kin = kinematics_at(cfg, hc, 0.0, tail[0], tail[1], anchor)
+        if kin[0] != OK:
+            mem[M_ERRVAL] = kin[1]
+            return kin[0]
     norm_error = 0.0
-    k_end = NO_KIN
     for i in range(n):
         ti = t_prev + i * h
         t_end = t if i == n - 1 else ti + h
-        st, val, tail, z, err, k_end = joint_step(cfg, hc, ti - t_prev, h, t_end - t_prev,
-                                                  tail, anchor, z)
+        st, val, tail, z, err, kin = joint_step(cfg, hc, ti - t_prev, h, t_end - t_prev,
+                                                tail, anchor, z, kin)
         if st != OK:
             mem[M_ERRVAL] = val
             return st
         if err > norm_error:
             norm_error = err
-    cd, sd = k_end[9], k_end[10]  # the kinematics at t, unless a fix moved the pivot
-    if has_pos:
+    if has_pos:  # the kinematics at t move with the pivot
         tail = (tail[0], math.radians(lat_fix), math.radians(lon_fix))
         kin = kinematics_at(cfg, hc, t - t_prev, tail[0], tail[1], anchor)
         if kin[0] != OK:
             mem[M_ERRVAL] = kin[1]
             return kin[0]
-        cd, sd = kin[11], kin[12]
+    cd, sd = kin[11], kin[12]
     # commit, only once everything succeeded
     for j in range(8):
         y[j] = z[j]
     y[8], y[9], y[10] = tail
     mem[M_Y_VALID] = 1.0
     commit_history(mem, work, count, ae, an)
+    keep_caches(mem, anchor, kin)
     shf, chf = sincos_near(0.5 * tail[0], 0.5 * anchor[0], anchor[7], anchor[6])
     ch, sh, chi, shi = frame_half_angles(cfg, chf, shf, cd, sd)
     write_outputs(out, t, z, ch, sh, chi, shi, tail[1], tail[2], norm_error, n, h)
@@ -779,17 +837,24 @@ def run_samples(cfg, mem, y, t, vel, acc, has_acc, pos, has_pos, count, orientat
                 tilt, angles, lat, lon, norm_error):
     """:func:`step_sample` over samples [0, count) into the result arrays.
 
-    Returns (status, index of the failing sample or count).
+    vel, acc (N, 3) ENU (acc ignored unless has_acc), pos (N, 2) degrees (rows of NaN: no
+    fix; ignored unless has_pos).  Each sample first gets the input checks of
+    Simulator.step (:func:`sample_is_valid`).  Returns (status, index of the failing sample
+    or count); status ERR_INPUT for a sample the checks reject.
     """
     cf = config_tuple(cfg)
     out = np.empty(OUT_SIZE)
     work = np.empty((WORK_ROWS, WORK_WIDTH))
+    t_last = NAN
     for i in range(count):
         fix = has_pos and not math.isnan(pos[i, 0])
+        if not sample_is_valid(t, vel, acc, has_acc, pos, fix, i, t_last):
+            return ERR_INPUT, i
         st = step_sample(cf, mem, y, t[i], vel[i, 0], vel[i, 1], has_acc, acc[i, 0],
                          acc[i, 1], fix, pos[i, 0], pos[i, 1], out, work)
         if st != OK:
             return st, i
+        t_last = t[i]
         for j in range(4):
             orientation[i, j] = out[O_ORI + j]
             error[i, j] = out[O_ERR + j]
@@ -800,10 +865,25 @@ def run_samples(cfg, mem, y, t, vel, acc, has_acc, pos, has_pos, count, orientat
     return OK, count
 
 
+@jit_inline
+def sample_is_valid(t, vel, acc, has_acc, pos, fix, i, t_last):
+    """Simulator.step's input checks on sample i (t_last: the previous time, NaN at first):
+    finite t, v (and a), t increasing, a fix finite within the polar limit."""
+    ok = math.isfinite(t[i]) and not t[i] <= t_last
+    for j in range(3):
+        ok = ok and math.isfinite(vel[i, j])
+        if has_acc:
+            ok = ok and math.isfinite(acc[i, j])
+    if fix:
+        ok = (ok and math.isfinite(pos[i, 0]) and math.isfinite(pos[i, 1])
+              and abs(pos[i, 0]) <= POLAR_LIMIT_DEG)
+    return ok
+
+
 # =========================================================================== ensembles
 # Per-sample track information for the members (info rows).
 I_N, I_H, I_K, I_CH, I_SH, I_CHI, I_SHI, I_LAT, I_LON, INFO_SIZE = range(10)
-jit_parallel = njit(cache=True, error_model='numpy', parallel=True)
+jit_parallel = njit(cache=True, error_model='numpy', parallel=True, fastmath=FM)
 
 
 @jit
@@ -886,14 +966,14 @@ def info_latlon(info, s, tail):
     info[s, I_LAT], info[s, I_LON] = degrees_lat_lon(tail[1], tail[2])
 
 
-@jit
+@jit_inline
 def kin_rows(kin, r):
     """The five stage kinematics of step r as a tuple of 13-tuples."""
     return (kin_row(kin, r, 0), kin_row(kin, r, 1), kin_row(kin, r, 2), kin_row(kin, r, 3),
             kin_row(kin, r, 4))
 
 
-@jit
+@jit_inline
 def kin_row(kin, r, g):
     """kin[r, g] as a 13-tuple."""
     return (kin[r, g, 0], kin[r, g, 1], kin[r, g, 2], kin[r, g, 3], kin[r, g, 4], kin[r, g, 5],
@@ -901,20 +981,27 @@ def kin_row(kin, r, g):
             kin[r, g, 11], kin[r, g, 12])
 
 
-MEMBER_CHUNK = 16  # members advanced side by side: their dependency chains overlap
+# Members advanced side by side, structure-of-arrays: chunk c's state is z[c] (8, MEMBER_CHUNK),
+# the member index innermost.  The attitude step of a chunk is one loop of constant trip count
+# without branches, from index 0 (so no negative-index wraparound), which LLVM vectorises;
+# the chunk's state (8 x 64 x 8 B) stays in L1 while the shared kinematics stream by.
+MEMBER_CHUNK = 64
 
 
 @jit_parallel
-def members_block(cfgs, z_all, status, kin, info, init_kin, o0, count, keep, ori, err, tilt,
-                  ang, best, final):
+def members_block(cfgs, cfg_t, z, status, fail, kin, info, init_kin, o0, count, keep, m_count,
+                  ori, err, tilt, ang, best, final):
     """Advance every member's attitude over ``count`` samples of a track block, from
-    sample o0 on (prange over chunks of members; see :func:`advance_chunk`)."""
-    m_count = z_all.shape[0]
-    chunks = (m_count + MEMBER_CHUNK - 1) // MEMBER_CHUNK
-    for c in numba.prange(chunks):
-        advance_chunk(c * MEMBER_CHUNK, min(m_count, (c + 1) * MEMBER_CHUNK), cfgs, z_all,
-                      status, kin, info, init_kin, o0, count, keep, ori, err, tilt, ang, best,
-                      final)
+    sample o0 on (prange over the chunks of members; see :func:`advance_chunk`).
+
+    Members are padded to whole chunks: cfgs (C * MEMBER_CHUNK, CFG_SIZE), cfg_t (C, CFG_SIZE,
+    MEMBER_CHUNK) its chunked transpose, z (C, 8, MEMBER_CHUNK), best (C, 3, MEMBER_CHUNK),
+    status, fail (C, MEMBER_CHUNK), final (C * MEMBER_CHUNK, 12); m_count members are real.
+    All share every discrete code (trihedron, form, spin law, ideal frame).
+    """
+    for c in numba.prange(z.shape[0]):
+        advance_chunk(c, cfgs, cfg_t[c], z[c], status[c], fail[c], kin, info, init_kin, o0,
+                      count, keep, m_count, ori, err, tilt, ang, best[c], final)
 
 
 @jit_inline
@@ -927,61 +1014,94 @@ def config_row(cfgs, m):
 
 
 @jit_inline
-def member_state(z_all, m):
-    """Row m of z_all as an 8-tuple."""
-    return (z_all[m, 0], z_all[m, 1], z_all[m, 2], z_all[m, 3], z_all[m, 4], z_all[m, 5],
-            z_all[m, 6], z_all[m, 7])
+def member_state(z, k):
+    """Column k of a chunk's state z (8, MEMBER_CHUNK) as an 8-tuple."""
+    return (z[0, k], z[1, k], z[2, k], z[3, k], z[4, k], z[5, k], z[6, k], z[7, k])
+
+
+@jit_inline
+def set_member_state(z, k, y):
+    """Column k of z := the 8-tuple y."""
+    z[0, k], z[1, k], z[2, k], z[3, k] = y[0], y[1], y[2], y[3]
+    z[4, k], z[5, k], z[6, k], z[7, k] = y[4], y[5], y[6], y[7]
+
+
+@jit_inline
+def member_config(cf, form, cfg_t, k):
+    """The configuration tuple of member k of a chunk: the shared codes of cf with ``form``
+    (a constant at the call, so the branches on it fold away and the member loop is
+    straight-line) and k's numbers from cfg_t (CFG_SIZE, MEMBER_CHUNK)."""
+    return (cf[0], cf[1], form, cf[3], cf[4], cfg_t[5, k], cfg_t[6, k], cfg_t[7, k],
+            cfg_t[8, k], cfg_t[9, k], cfg_t[10, k], cfg_t[11, k], cfg_t[12, k], cfg_t[13, k],
+            cfg_t[14, k], cfg_t[15, k], cfg_t[16, k], cfg_t[17, k], cfg_t[18, k],
+            cfg_t[19, k], cfg_t[20, k])
 
 
 @jit
-def advance_chunk(m0, m1, cfgs, z_all, status, kin, info, init_kin, o0, count, keep, ori, err,
-                  tilt, ang, best, final):
-    """Members m0..m1-1 over a track block: the attitude RK4 steps on the shared kinematics.
+def advance_steps(cf, cfg_t, z, best, h, kins):
+    """One RK4 step (:func:`attitude_step`) of a chunk's members: the vectorised loop."""
+    if cf[C_FORM] == FORM_GYROCOMPASS:
+        for k in range(MEMBER_CHUNK):
+            y, e = attitude_step(member_config(cf, 1.0, cfg_t, k), member_state(z, k), h,
+                                 kins)
+            set_member_state(z, k, y)
+            best[2, k] = max(best[2, k], e)
+    else:
+        for k in range(MEMBER_CHUNK):
+            y, e = attitude_step(member_config(cf, 0.0, cfg_t, k), member_state(z, k), h,
+                                 kins)
+            set_member_state(z, k, y)
+            best[2, k] = max(best[2, k], e)
+
+
+@jit
+def track_max_tilt(z, best, i):
+    """best[0] := max tan²(tilt/2) (tilt of λ: the instrument z from the reference z, which
+    is up), best[1] := its sample index i."""
+    for k in range(MEMBER_CHUNK):
+        ratio = (z[1, k] * z[1, k] + z[2, k] * z[2, k]) / (z[0, k] * z[0, k] + z[3, k] * z[3, k])
+        higher = ratio > best[0, k]
+        best[0, k] = ratio if higher else best[0, k]
+        best[1, k] = i if higher else best[1, k]
+
+
+@jit
+def advance_chunk(c, cfgs, cfg_t, z, status, fail, kin, info, init_kin, o0, count, keep,
+                  m_count, ori, err, tilt, ang, best, final):
+    """Chunk c's members over a track block: the attitude RK4 steps on the shared kinematics.
 
     keep: 2 = all outputs into ori/err (M, N, 4), tilt (M, N), ang (M, N, 3) at sample
-    o0 + s; 1 = tilt only; 0 = none.  best (M, 3): largest tan²(tilt/2), its sample index,
-    largest ||λ| - 1|; final (M, 12): the outputs at the block's last sample.  A failure
-    (ERR_ANGULAR_MOMENTUM, value in best[m, 2]) goes to status[m] and stops that member.
+    o0 + s; 1 = tilt only; 0 = none.  best (3, MEMBER_CHUNK): largest tan²(tilt/2), its
+    sample index, largest ||λ| - 1|; final: the outputs at the block's last sample.  A
+    failure at the initial state (ERR_ANGULAR_MOMENTUM) goes to status, its value to fail;
+    the caller raises, so the member's later numbers do not matter.
     """
+    m0 = c * MEMBER_CHUNK
+    real = min(MEMBER_CHUNK, m_count - m0)  # members past m_count only pad the chunk
+    cf = config_row(cfgs, m0)
     for s in range(count):
         i = o0 + s
         if i == 0:
-            for m in range(m0, m1):
-                z, _ = first_attitude(config_row(cfgs, m), kin_row(init_kin, 0, 0))
-                for q in range(8):
-                    z_all[m, q] = z[q]
+            for k in range(MEMBER_CHUNK):
+                y, _ = first_attitude(config_row(cfgs, m0 + k), kin_row(init_kin, 0, 0))
+                set_member_state(z, k, y)
         else:
             if i == 1:
-                for m in range(m0, m1):
-                    st, val, z = initial_attitude_state(config_row(cfgs, m),
+                for k in range(MEMBER_CHUNK):
+                    st, val, y = initial_attitude_state(config_row(cfgs, m0 + k),
                                                         kin_row(init_kin, 0, 1))
-                    status[m] = st
-                    if st != OK:
-                        best[m, 2] = val
-                    for q in range(8):
-                        z_all[m, q] = z[q]
+                    status[k], fail[k] = st, val
+                    set_member_state(z, k, y)
             n = int(info[s, I_N])
             h = info[s, I_H]
             r = int(info[s, I_K])
             for j in range(n):
-                kins = kin_rows(kin, r + j)
-                for m in range(m0, m1):
-                    if status[m] != OK:
-                        continue
-                    z, e = attitude_step(config_row(cfgs, m), member_state(z_all, m), h, kins)
-                    for q in range(8):
-                        z_all[m, q] = z[q]
-                    if e > best[m, 2]:
-                        best[m, 2] = e
-        for m in range(m0, m1):
-            if status[m] != OK:
-                continue
-            z = member_state(z_all, m)
-            ratio = (z[1] * z[1] + z[2] * z[2]) / (z[0] * z[0] + z[3] * z[3])
-            if ratio > best[m, 0]:
-                best[m, 0], best[m, 1] = ratio, i
-            if keep == 2 or s == count - 1:
-                o = outputs(z[0], z[1], z[2], z[3], info[s, I_CH], info[s, I_SH],
+                advance_steps(cf, cfg_t, z, best, h, kin_rows(kin, r + j))
+        track_max_tilt(z, best, i)
+        if keep == 2 or s == count - 1:
+            for k in range(real):
+                m = m0 + k
+                o = outputs(z[0, k], z[1, k], z[2, k], z[3, k], info[s, I_CH], info[s, I_SH],
                             info[s, I_CHI], info[s, I_SHI])
                 if s == count - 1:
                     for q in range(12):
@@ -993,9 +1113,11 @@ def advance_chunk(m0, m1, cfgs, z_all, status, kin, info, init_kin, o0, count, k
                     tilt[m, i] = o[8]
                     for q in range(3):
                         ang[m, i, q] = o[9 + q]
-            if keep == 1:
-                tilt[m, i] = 2.0 * math.atan2(math.sqrt(z[1] * z[1] + z[2] * z[2]),
-                                              math.sqrt(z[0] * z[0] + z[3] * z[3]))
+        if keep == 1:
+            for k in range(real):
+                tilt[m0 + k, i] = 2.0 * math.atan2(
+                    math.sqrt(z[1, k] * z[1, k] + z[2, k] * z[2, k]),
+                    math.sqrt(z[0, k] * z[0, k] + z[3, k] * z[3, k]))
 
 
 # =========================================================================== Python side

@@ -23,6 +23,10 @@ KEEP = ('all', 'tilt', 'summary')
 # Parameters that shape the shared track: members that differ in one get a track of their own.
 TRACK_PARAMETERS = ('earth_radius', 'gravity', 'earth_rate', 'initial_latitude',
                     'initial_longitude', 'max_step')
+# Configuration codes a group shares too: the track's kinematics depend on the first two, and
+# the vectorised member loop needs one form, spin law and ideal frame for all.
+SHARED_CODES = (compiled.C_TRI, compiled.C_NEED_D, compiled.C_FORM, compiled.C_SPIN,
+                compiled.C_IDEAL)
 BLOCK_STEPS = 4096  # RK4 steps of kinematics kept at a time (4096 x 5 x 13 x 8 B = 2 MB)
 
 
@@ -112,7 +116,8 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
         res.tilt = np.zeros((m_count, n))
     groups: dict[tuple, list[int]] = {}
     for i, p in enumerate(members):
-        groups.setdefault(tuple(p[name] for name in TRACK_PARAMETERS), []).append(i)
+        key = tuple(p[name] for name in TRACK_PARAMETERS) + tuple(cfgs[i, SHARED_CODES])
+        groups.setdefault(key, []).append(i)
     vel2 = np.ascontiguousarray(vel[:, :2])
     acc2 = np.zeros((1, 2)) if acc is None else np.ascontiguousarray(acc[:, :2])
     for g, index in enumerate(groups.values()):
@@ -177,11 +182,18 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, t, vel, acc, has_ac
     kin = np.zeros((BLOCK_STEPS, compiled.STAGES, compiled.KIN_SIZE))
     init_kin = np.zeros((1, 2, compiled.KIN_SIZE))
     m_count = len(index)
-    z_all = np.zeros((m_count, 8))
-    status = np.zeros(m_count, dtype=np.int64)
-    best = np.zeros((m_count, 3))
+    # structure of arrays in whole chunks of members, the member index innermost; the pad
+    # members repeat member 0 (finite numbers) and are dropped at the end
+    chunk = compiled.MEMBER_CHUNK
+    chunks = -(-m_count // chunk)
+    padded = np.concatenate([cfg_g, np.repeat(cfg_g[:1], chunks * chunk - m_count, 0)])
+    cfg_t = np.ascontiguousarray(padded.reshape(chunks, chunk, -1).transpose(0, 2, 1))
+    z = np.zeros((chunks, 8, chunk))
+    status = np.zeros((chunks, chunk), dtype=np.int64)
+    fail = np.zeros((chunks, chunk))
+    best = np.zeros((chunks, 3, chunk))
     best[:, 0] = -1.0
-    final = np.zeros((m_count, 12))
+    final = np.zeros((chunks * chunk, 12))
     keep_code = {'all': 2, 'tilt': 1, 'summary': 0}[keep]
     dummy4, dummy3, dummy1 = np.zeros((1, 1, 4)), np.zeros((1, 1, 3)), np.zeros((1, 1))
     ori = np.zeros((m_count, n, 4)) if keep == 'all' else dummy4
@@ -198,20 +210,23 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, t, vel, acc, has_ac
         if count == 0:
             raise ValueError(f'sample interval at t={t[done]!r} s needs more than '
                              f'{BLOCK_STEPS} steps of max_step; raise max_step')
-        compiled.members_block(cfg_g, z_all, status, kin, info, init_kin, done, count,
-                               keep_code, ori, err, tilt, ang, best, final)
+        compiled.members_block(padded, cfg_t, z, status, fail, kin, info, init_kin, done,
+                               count, keep_code, m_count, ori, err, tilt, ang, best, final)
         if track_outputs:
             res.latitude[done:done + count] = info[:count, compiled.I_LAT]
             res.longitude[done:done + count] = info[:count, compiled.I_LON]
-        failed = np.flatnonzero(status)
+        failed = np.flatnonzero(status.reshape(-1)[:m_count])
         if failed.size:
             m = failed[0]
-            raise ParameterError('angular_momentum', f'member {int(index[m])}: ' + str(
-                compiled.status_error(int(status[m]), best[m, 2], cfg_g[m])).split(': ', 1)[1])
+            cause = compiled.status_error(int(status.flat[m]), fail.flat[m], cfg_g[m])
+            raise ParameterError('angular_momentum', f'member {int(index[m])}: '
+                                 + str(cause).split(': ', 1)[1])
         done += count
-    res.max_tilt[index] = 2.0 * np.arctan(np.sqrt(best[:, 0]))
-    res.max_tilt_time[index] = t[best[:, 1].astype(np.int64)]
-    res.max_norm_error[index] = best[:, 2]
+    best = best.transpose(1, 0, 2).reshape(3, -1)[:, :m_count]
+    final = final[:m_count]
+    res.max_tilt[index] = 2.0 * np.arctan(np.sqrt(best[0]))
+    res.max_tilt_time[index] = t[best[1].astype(np.int64)]
+    res.max_norm_error[index] = best[2]
     res.final_orientation[index] = final[:, 0:4]
     res.final_error[index] = final[:, 4:8]
     res.final_tilt[index] = final[:, 8]

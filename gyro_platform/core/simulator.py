@@ -353,26 +353,32 @@ def simulate(params: dict | None, t: np.ndarray, velocity_enu: np.ndarray,
 
 
 def _simulate_compiled(sim: Simulator, t, vel, acc, pos) -> SimulationResult:
-    """simulate() on the compiled kernel: the same sample_step as Simulator.step, in one loop."""
+    """simulate() on the compiled kernel: the same sample_step as Simulator.step, in one call.
+
+    The result arrays are allocated once and filled by the kernel, which also runs the input
+    checks; only a rejected sample comes back here, for the reference's message.
+    """
     compiled = sim._compiled
     n = t.shape[0]
-    bad = _first_bad_sample(t, vel, acc, pos)
-    res = SimulationResult(t=t.copy(), orientation=np.zeros((n, 4)), error=np.zeros((n, 4)),
-                           tilt=np.zeros(n), error_angles=np.zeros((n, 3)), latitude=np.zeros(n),
-                           longitude=np.zeros(n), norm_error=np.zeros(n))
-    no_data = np.zeros((1, 2))
-    status, _ = compiled.run_samples(
-        sim._cfg, sim._mem, sim._y, np.ascontiguousarray(t), np.ascontiguousarray(vel[:, :2]),
-        no_data if acc is None else np.ascontiguousarray(acc[:, :2]), acc is not None,
-        no_data if pos is None else np.ascontiguousarray(pos), pos is not None, bad,
+    res = SimulationResult(t=t.copy(), orientation=np.empty((n, 4)), error=np.empty((n, 4)),
+                           tilt=np.empty(n), error_angles=np.empty((n, 3)),
+                           latitude=np.empty(n), longitude=np.empty(n), norm_error=np.empty(n))
+    vel_c = np.ascontiguousarray(vel)
+    # unused inputs get a stand-in of the same type that is safe to index
+    status, index = compiled.run_samples(
+        sim._cfg, sim._mem, sim._y, res.t, vel_c,
+        vel_c if acc is None else np.ascontiguousarray(acc), acc is not None,
+        vel_c if pos is None else np.ascontiguousarray(pos), pos is not None, n,
         res.orientation, res.error, res.tilt, res.error_angles, res.latitude, res.longitude,
         res.norm_error)
+    if status == compiled.ERR_INPUT:  # the reference raises its own message there
+        fix = None if pos is None or np.isnan(pos[index, 0]) else pos[index]
+        _checked_sample(t[index], vel[index], None if acc is None else acc[index], fix,
+                        t[index - 1] if index else None)
+        raise RuntimeError(f'compiled input check rejected sample {index} that the '
+                           'reference accepts')
     if status:
         raise compiled.status_error(status, sim._mem[compiled.M_ERRVAL], sim._cfg)
-    if bad < n:  # the reference raises its own message at the first bad sample
-        fix = None if pos is None or np.isnan(pos[bad, 0]) else pos[bad]
-        _checked_sample(t[bad], vel[bad], None if acc is None else acc[bad], fix,
-                        t[bad - 1] if bad else None)
     return res
 
 

@@ -15,6 +15,14 @@ from geometry_msgs.msg import Quaternion, QuaternionStamped, Vector3Stamped
 import numpy as np
 
 NS_PER_S = 1_000_000_000
+# sensor_msgs/NavSatStatus.STATUS_NO_FIX.  Only such fixes are ignored: STATUS_UNKNOWN (-2, the
+# message default, 'not yet set') is what sources that do not fill the status send.
+STATUS_NO_FIX = -1
+
+
+def fix_is_usable(status: int) -> bool:
+    """Whether a NavSatFix with this ``status.status`` positions the base (node and replay)."""
+    return status != STATUS_NO_FIX
 
 
 def stamp_to_nanoseconds(stamp: Time) -> int:

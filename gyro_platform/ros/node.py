@@ -6,7 +6,7 @@ replay runs).  No physics here: messages -> pipeline -> messages.
 
 Subscriptions (relative names, sensor-data QoS: best effort, volatile, depth ``input_depth``)
     ``base/velocity`` TwistStamped, ``base/acceleration`` AccelStamped (optional),
-    ``base/fix`` NavSatFix (optional; fixes with status NO_FIX are ignored).
+    ``base/fix`` NavSatFix (optional; fixes with status NO_FIX are ignored, UNKNOWN used).
 Publications (reliable, depth 10), one of each per accepted velocity sample, carrying that
 sample's own stamp
     ``platform/orientation`` and ``platform/error`` QuaternionStamped, ``platform/tilt``
@@ -29,12 +29,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, qos_profile_sensor_data,
                        ReliabilityPolicy)
-from sensor_msgs.msg import NavSatFix, NavSatStatus
+from sensor_msgs.msg import NavSatFix
 
 from gyro_platform.core.pipeline import SimulationPipeline
 from gyro_platform.core.simulator import Simulator
 from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
-from gyro_platform.ros.messages import state_to_messages, stamp_to_seconds
+from gyro_platform.ros.messages import fix_is_usable, stamp_to_seconds, state_to_messages
 from gyro_platform.ros.params import (check_frame_id, core_params, declare_node_parameters,
                                       gate_limits, unknown_overrides)
 from gyro_platform.ros.process import run_process, spin
@@ -72,9 +72,10 @@ def warm_up(params: dict) -> None:
 class GyroPlatformNode(Node):
     """The simulator node; see the module docstring for topics, QoS and recording."""
 
-    def __init__(self, **node_kwargs):
+    def __init__(self, events_executor: bool = False, **node_kwargs):
         super().__init__(NODE_NAME, **node_kwargs)
         self.values = declare_node_parameters(self)
+        self.uses_events_executor = bool(events_executor or self.values['use_events_executor'])
         for name in unknown_overrides(self):
             self.get_logger().warning(f"unknown parameter '{name}' ignored (typo?)")
         self.pipeline = SimulationPipeline(core_params(self.values), gate_limits(self.values))
@@ -106,7 +107,9 @@ class GyroPlatformNode(Node):
                            'step_errors': 0, 'time': time.monotonic()}
 
         self.recording = self._open_recording(in_qos) if self.values['record'] else None
-        steady = Clock(clock_type=ClockType.STEADY_TIME)  # ticks under use_sim_time too
+        # Timers on the steady clock tick under use_sim_time too.  Both executors fire them on
+        # the executor's thread, so diagnostics and bag flushes never race the input callbacks.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.values['diagnostics_period'], self._publish_diagnostics,
                           clock=steady)
         if self.recording is not None:
@@ -164,7 +167,7 @@ class GyroPlatformNode(Node):
 
     def _on_fix(self, msg: NavSatFix) -> None:
         self._record(self.sub_fix.topic_name, msg)
-        if msg.status.status < NavSatStatus.STATUS_FIX:
+        if not fix_is_usable(msg.status.status):
             return
         self._run(self.pipeline.fix, stamp_to_seconds(msg.header.stamp), msg.latitude,
                   msg.longitude)
@@ -260,15 +263,16 @@ def parse_args(args: list[str]) -> argparse.Namespace:
         prog=NODE_NAME, description='Gyro platform simulator node. Parameters: --ros-args '
         '--params-file config/<system>.yaml -p name:=value (see docs/ros_node.md).')
     parser.add_argument('--events-executor', action='store_true',
-                        help="spin with rclpy's experimental EventsExecutor")
+                        help="spin with rclpy's EventsExecutor (experimental in rclpy; about a "
+                        'third of the CPU at 1 kHz; see docs/ros_node.md)')
     return parser.parse_args(args)
 
 
 def _body(args: list[str]) -> int:
     options = parse_args(args)
-    node = GyroPlatformNode()
+    node = GyroPlatformNode(events_executor=options.events_executor)
     try:
-        spin(node, options.events_executor or node.values['use_events_executor'])
+        spin(node, node.uses_events_executor)
     finally:
         node.close()
         node.destroy_node()

@@ -19,6 +19,11 @@ from gyro_platform.core.parameters import ParameterError
 EXIT_OK, EXIT_FAILURE, EXIT_PARAMETER = 0, 1, 2
 
 
+# EventsExecutor: the longest one spin_once() may wait for an event; bounds how late a
+# shutdown that wakes nothing is noticed (rclpy's own shutdown hook does wake it).
+EVENTS_SPIN_SLICE_S = 0.5
+
+
 def make_executor(use_events_executor: bool):
     """A SingleThreadedExecutor, or rclpy's experimental EventsExecutor when asked for."""
     if use_events_executor:
@@ -27,12 +32,32 @@ def make_executor(use_events_executor: bool):
     return SingleThreadedExecutor()
 
 
+def spin_events_executor(executor, context) -> None:
+    """Run an EventsExecutor until ``context`` shuts down, with bounded waits.
+
+    Why not ``executor.spin()``: in rclpy 7.1.6 (the Jazzy wheels) it waits on its event queue
+    with the deadline ``steady_clock::time_point::max()``, which makes the wait return at once:
+    the spinning thread busy-loops holding the queue's mutex.  Timer and DDS listener threads
+    then starve on that mutex, so timers never fire, best-effort samples are dropped, and
+    SIGINT/SIGTERM (which shut the context down and post a wake-up to that queue) never end
+    the spin.  ``spin_once(timeout_sec)`` waits with a finite deadline and behaves (checked:
+    timers on every clock type fire, SIGTERM raises ExternalShutdownException, SIGINT
+    KeyboardInterrupt, both within milliseconds).
+    """
+    while context.ok():
+        executor.spin_once(timeout_sec=EVENTS_SPIN_SLICE_S)
+    raise ExternalShutdownException()
+
+
 def spin(node, use_events_executor: bool = False) -> None:
     """Spin ``node`` until shutdown (SIGINT/SIGTERM raise ExternalShutdownException here)."""
     executor = make_executor(use_events_executor)
     executor.add_node(node)
     try:
-        executor.spin()
+        if use_events_executor:
+            spin_events_executor(executor, node.context)
+        else:
+            executor.spin()
     finally:
         executor.shutdown(timeout_sec=1.0)
 

@@ -11,6 +11,7 @@ A thin wrapper over :class:`gyro_platform.bag.writer.BagWriter` for the live nod
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 
@@ -41,6 +42,7 @@ class NodeRecording:
         self.path = os.path.abspath(bag_path or default_bag_path())
         self.writer = None
         self.open_error: str | None = None
+        self._lock = threading.Lock()  # write/flush/close may come from a ticker thread
         try:
             from gyro_platform.bag.writer import BagWriter
             self.writer = BagWriter(self.path, flush_period_s=1.0)
@@ -76,14 +78,17 @@ class NodeRecording:
     def write(self, topic: str, msg, log_time_ns: int) -> None:
         """Record ``msg`` on ``topic`` at ``log_time_ns`` (node clock, ns)."""
         if self.writer is not None:
-            self.writer.write(topic, msg, log_time_ns)
+            with self._lock:
+                self.writer.write(topic, msg, log_time_ns)
 
     def flush(self) -> None:
         """Push buffered data to the file (the node calls this every second)."""
         if self.writer is not None and not self.writer.failed:
-            self.writer.flush()
+            with self._lock:
+                self.writer.flush()
 
     def close(self) -> None:
         """Finalise the bag (idempotent)."""
         if self.writer is not None:
-            self.writer.close()
+            with self._lock:
+                self.writer.close()

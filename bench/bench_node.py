@@ -1,0 +1,357 @@
+"""Node benchmark: gyro_platform_node across processes at 200 Hz and 1 kHz, both executors.
+
+Three processes on this machine, in a ROS domain of their own on loopback:
+
+* the node: the installed console script ``gyro_platform_node`` (default parameters,
+  wall time, no ``use_sim_time``), optionally with ``--events-executor``;
+* a publisher (this file run with ``--publisher``): ``base/acceleration`` (AccelStamped) then
+  ``base/velocity`` (TwistStamped) per sample, same stamp, a 25 m/s circle; absolute-deadline
+  pacing with ``sleep`` (no busy wait, no drift);
+* this process: a subscriber on ``platform/orientation`` (reliable, depth 1000; ``--all-topics``
+  adds ``platform/error`` and ``platform/tilt``) and ``/diagnostics``.
+
+Measured per case, over the publishing window only (start-up, discovery and the drain are
+outside it):
+
+* loss: every output is counted and named by its stamp.  The stamp is the wall time
+  (``time.time_ns()``) taken just before the sample's first publish, truncated to the
+  microsecond, with the sample's sequence number modulo 1000 in the sub-microsecond digits;
+  with the pacing this recovers each output's sequence number exactly, so missing, duplicated
+  and reordered samples are found, not just counted;
+* latency = receive wall time (first thing in the callback) - stamp: the whole path from the
+  first input publish through the node to our callback (two DDS hops, the gate, the
+  simulator); the stamp is within 1 µs of the publish time;
+* CPU of the node process (psutil user + system time / wall time, % of one core);
+* the achieved input rate, and how long the node takes to exit after SIGINT (exit code too).
+
+Nothing is asserted: this prints a table.  ``--soak 600`` runs 1 kHz for 10 minutes per executor.
+The receiver spins rclpy's EventsExecutor through ``gyro_platform.ros.process`` (a third of the
+CPU of the default executor), to leave the cores to the node.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+VENV_BIN = os.path.join(sys.prefix, 'bin')
+NODE_EXE = os.path.join(VENV_BIN, 'gyro_platform_node')
+DOMAIN_RANGE = (200, 231)       # this bench's ROS_DOMAIN_IDs (tests use 100..199)
+START_TIMEOUT_S = 120.0         # node start-up incl. a cold numba cache, plus discovery
+DRAIN_TIMEOUT_S = 5.0           # after the last publish, for the last outputs to arrive
+EXIT_TIMEOUT_S = 10.0           # after SIGINT; then SIGKILL (and the table says so)
+SPEED, RADIUS = 25.0, 800.0     # the circle the publisher drives, m/s and m
+BOOTSTRAP_GUARD = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
+
+
+def bench_env(domain_id: int) -> dict:
+    """Environment of every ROS process here: loopback discovery, our own domain."""
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    if BOOTSTRAP_GUARD in env and not env.get('LD_LIBRARY_PATH'):
+        del env[BOOTSTRAP_GUARD]  # ROS_ON_WHEELS.md §1.1: keep or drop both together
+    return env
+
+
+def pick_domain() -> int:
+    low, high = DOMAIN_RANGE
+    return low + os.getpid() % (high - low)
+
+
+# ---------------------------------------------------------------------------- stamps
+def make_stamp_ns(wall_ns: int, seq: int) -> int:
+    """Wall time truncated to µs, with ``seq % 1000`` in the sub-microsecond nanoseconds."""
+    return wall_ns - wall_ns % 1000 + seq % 1000
+
+
+def sequence_numbers(stamps_ns: np.ndarray, t0_ns: int, rate_hz: float) -> np.ndarray:
+    """Recover each stamp's sequence number: ``seq % 1000`` is in the stamp, and the pacing
+    puts sample k at t0 + k / rate plus a lateness far below 500 periods."""
+    residue = stamps_ns % 1000
+    approx = (stamps_ns - t0_ns) * 1e-9 * rate_hz
+    return (np.round((approx - residue) / 1000.0) * 1000 + residue).astype(np.int64)
+
+
+# ---------------------------------------------------------------------------- publisher
+def run_publisher(rate_hz: float, duration_s: float) -> int:
+    """``--publisher`` mode: wait for a line on stdin, publish, print a JSON summary."""
+    import rclpy
+    from geometry_msgs.msg import AccelStamped, TwistStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    rclpy.init()
+    node = rclpy.create_node('bench_base_motion')
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    pub_v = node.create_publisher(TwistStamped, 'base/velocity', qos)
+    pub_a = node.create_publisher(AccelStamped, 'base/acceleration', qos)
+    vel, acc = TwistStamped(), AccelStamped()
+    vel.header.frame_id = acc.header.frame_id = 'enu'
+    print('ready', flush=True)
+    sys.stdin.readline()  # "go": the node has matched our writers (its diagnostics say so)
+    omega = SPEED / RADIUS
+    n = int(round(rate_hz * duration_s))
+    period_ns = 1e9 / rate_hz
+    late_ns = []
+    start = time.monotonic_ns() + 10_000_000
+    t0_ns = time.time_ns() + 10_000_000
+    for k in range(n):
+        deadline = start + round(k * period_ns)
+        delay = deadline - time.monotonic_ns()
+        if delay > 0:
+            time.sleep(delay * 1e-9)
+        late_ns.append(time.monotonic_ns() - deadline)
+        psi = omega * k / rate_hz
+        c, s = math.cos(psi), math.sin(psi)
+        stamp_ns = make_stamp_ns(time.time_ns(), k)
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        acc.header.stamp.sec = vel.header.stamp.sec = sec
+        acc.header.stamp.nanosec = vel.header.stamp.nanosec = nsec
+        acc.accel.linear.x, acc.accel.linear.y = -SPEED * omega * s, SPEED * omega * c
+        vel.twist.linear.x, vel.twist.linear.y = SPEED * c, SPEED * s
+        pub_a.publish(acc)
+        pub_v.publish(vel)
+    end = time.monotonic_ns()
+    pub_v.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+    late = np.array(late_ns) * 1e-6
+    print(json.dumps({'sent': n, 't0_ns': t0_ns, 'wall_s': (end - start) * 1e-9,
+                      'late_p99_ms': float(np.percentile(late, 99)),
+                      'late_max_ms': float(late.max())}), flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+# ---------------------------------------------------------------------------- receiver
+class Receiver:
+    """Our rclpy node in a private context, spun by an EventsExecutor in a thread."""
+
+    def __init__(self, domain_id: int, all_topics: bool):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from gyro_platform.ros.process import make_executor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('bench_receiver', context=self.context)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.recv_ns: list[int] = []
+        self.stamp_ns: list[int] = []
+        self.counts = {'error': 0, 'tilt': 0}
+        self.diagnostics: list = []
+        self.sub = self.node.create_subscription(QuaternionStamped, 'platform/orientation',
+                                                 self._on_orientation, qos)
+        self.subs = [self.sub, self.node.create_subscription(
+            DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)]
+        if all_topics:
+            for name, kind in (('error', QuaternionStamped), ('tilt', Vector3Stamped)):
+                self.subs.append(self.node.create_subscription(
+                    kind, f'platform/{name}', self._counter(name), qos))
+        self.executor = make_executor(True)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _on_orientation(self, msg) -> None:
+        now = time.time_ns()  # first: the latency ends here
+        stamp = msg.header.stamp
+        self.recv_ns.append(now)
+        self.stamp_ns.append(stamp.sec * 1_000_000_000 + stamp.nanosec)
+
+    def _counter(self, name):
+        def count(_msg):
+            self.counts[name] += 1
+        return count
+
+    def _spin(self) -> None:
+        from gyro_platform.ros.process import spin_events_executor
+        try:
+            spin_events_executor(self.executor, self.context)
+        except Exception:  # noqa: BLE001  the context is shut down at close()
+            pass
+
+    def node_sees_publishers(self) -> bool:
+        """The node's own diagnostics report matched velocity and acceleration writers."""
+        from gyro_platform.ros.diagnostics import values_of
+        for msg in reversed(self.diagnostics[-3:]):
+            values = values_of(msg)
+            if values.get('velocity_publishers', '0') != '0' and \
+                    values.get('acceleration_publishers', '0') != '0':
+                return True
+        return False
+
+    def reset(self) -> None:
+        self.recv_ns.clear()
+        self.stamp_ns.clear()
+        self.counts = {'error': 0, 'tilt': 0}
+
+    def close(self) -> None:
+        self.context.try_shutdown()
+        self._thread.join(timeout=5.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+
+
+# ---------------------------------------------------------------------------- one case
+def wait_until(condition, timeout_s: float, what: str, proc=None) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if proc is not None and proc.poll() is not None:
+            raise RuntimeError(f'{what}: process exited with {proc.returncode}')
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'timed out after {timeout_s:g} s waiting for {what}')
+        time.sleep(0.02)
+
+
+def run_case(receiver: Receiver, env: dict, rate_hz: float, duration_s: float,
+             executor: str, log_dir: str) -> dict:
+    """Start the node and the publisher, measure one window, stop both."""
+    import psutil
+    args = [NODE_EXE] + (['--events-executor'] if executor == 'events' else [])
+    log = open(os.path.join(log_dir, f'node_{executor}_{rate_hz:g}.log'), 'w')
+    node = subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT)
+    publisher = subprocess.Popen(
+        [sys.executable, os.path.abspath(__file__), '--publisher', str(rate_hz),
+         str(duration_s)], env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    result = {'executor': executor, 'rate_hz': rate_hz}
+    try:
+        assert publisher.stdout.readline().strip() == 'ready'
+        receiver.diagnostics.clear()
+        wait_until(lambda: receiver.sub.get_publisher_count() >= 1, START_TIMEOUT_S,
+                   'the node on platform/orientation', node)
+        wait_until(receiver.node_sees_publishers, START_TIMEOUT_S,
+                   'the node to match the publisher', node)
+        receiver.reset()
+        proc = psutil.Process(node.pid)
+        cpu0, wall0 = proc.cpu_times(), time.monotonic()
+        publisher.stdin.write('go\n')
+        publisher.stdin.flush()
+        summary = json.loads(publisher.stdout.readline())
+        cpu1, wall1 = proc.cpu_times(), time.monotonic()
+        sent = summary['sent']
+        try:  # a lost sample never arrives: the drain timing out is the normal way then
+            wait_until(lambda: len(receiver.recv_ns) >= sent, DRAIN_TIMEOUT_S, 'the drain')
+        except RuntimeError:
+            pass
+    except RuntimeError as err:
+        result['error'] = str(err)
+        sent, summary = 0, None
+    finally:
+        if publisher.poll() is None:
+            publisher.kill()
+        publisher.wait(timeout=10)
+        stop_start = time.monotonic()
+        node.send_signal(signal.SIGINT)
+        try:
+            result['exit_code'] = node.wait(timeout=EXIT_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            node.kill()
+            node.wait(timeout=5)
+            result['exit_code'] = 'KILLED'
+        result['exit_s'] = time.monotonic() - stop_start
+        log.close()
+    if summary is None:
+        return result
+    cpu = (cpu1.user + cpu1.system - cpu0.user - cpu0.system) / (wall1 - wall0) * 100.0
+    recv = np.array(receiver.recv_ns, dtype=np.int64)
+    stamps = np.array(receiver.stamp_ns, dtype=np.int64)
+    seq = sequence_numbers(stamps, summary['t0_ns'], rate_hz)
+    unique = np.unique(seq)
+    latency_us = (recv - stamps) * 1e-3
+    result.update(
+        sent=sent, received=len(recv), lost=int(sent - np.isin(np.arange(sent), unique).sum()),
+        duplicates=int(len(seq) - len(unique)), reordered=int(np.sum(np.diff(seq) < 0)),
+        input_hz=sent / summary['wall_s'], cpu_pct=cpu,
+        p50_us=float(np.percentile(latency_us, 50)) if len(recv) else math.nan,
+        p99_us=float(np.percentile(latency_us, 99)) if len(recv) else math.nan,
+        max_us=float(latency_us.max()) if len(recv) else math.nan,
+        late_p99_ms=summary['late_p99_ms'], other_topics=dict(receiver.counts))
+    return result
+
+
+# ---------------------------------------------------------------------------- table
+COLUMNS = (('executor', '{}'), ('rate_hz', '{:g}'), ('input_hz', '{:.1f}'), ('sent', '{}'),
+           ('received', '{}'), ('lost', '{}'), ('duplicates', '{}'), ('reordered', '{}'),
+           ('p50_us', '{:.0f}'), ('p99_us', '{:.0f}'), ('max_us', '{:.0f}'),
+           ('cpu_pct', '{:.1f}'), ('exit_code', '{}'), ('exit_s', '{:.2f}'))
+
+
+def print_table(rows: list[dict], all_topics: bool) -> None:
+    header = [name for name, _ in COLUMNS] + (['error/tilt'] if all_topics else [])
+    lines = []
+    for row in rows:
+        cells = [fmt.format(row[name]) if name in row else '-' for name, fmt in COLUMNS]
+        if all_topics:
+            counts = row.get('other_topics', {})
+            cells.append(f"{counts.get('error', '-')}/{counts.get('tilt', '-')}")
+        lines.append(cells)
+    print('| ' + ' | '.join(header) + ' |')
+    print('|' + '---|' * len(header))
+    for cells in lines:
+        print('| ' + ' | '.join(cells) + ' |')
+    for row in rows:
+        if 'error' in row:
+            print(f"{row['executor']} @ {row['rate_hz']:g} Hz: {row['error']}")
+    print('latency: first input publish -> our callback (2 DDS hops + node); cpu: node process, '
+          '% of one core over the publishing window; exit: after SIGINT.', flush=True)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=15.0, help='s per case (15)')
+    parser.add_argument('--rates', default='200,1000', help='Hz, comma-separated (200,1000)')
+    parser.add_argument('--executors', default='default,events',
+                        help='comma-separated: default, events (both)')
+    parser.add_argument('--soak', type=float, default=0.0, metavar='S',
+                        help='instead: 1 kHz for S seconds per executor (e.g. 600)')
+    parser.add_argument('--all-topics', action='store_true',
+                        help='also subscribe to and count platform/error and platform/tilt')
+    parser.add_argument('--publisher', nargs=2, type=float, metavar=('RATE', 'DURATION'),
+                        help=argparse.SUPPRESS)
+    options = parser.parse_args(argv)
+    if options.publisher:
+        return run_publisher(*options.publisher)
+    if not os.path.exists(NODE_EXE):
+        print(f'bench_node: {NODE_EXE} not found; run make venv first')
+        return 1
+    rates = [1000.0] if options.soak else [float(r) for r in options.rates.split(',')]
+    duration = options.soak or options.duration
+    executors = options.executors.split(',')
+    domain = pick_domain()
+    env = bench_env(domain)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # our own receiver, too
+    log_dir = os.path.join(os.environ.get('TMPDIR', '/tmp'), f'bench_node_{os.getpid()}')
+    os.makedirs(log_dir, exist_ok=True)
+    print(f'gyro_platform_node, {len(rates) * len(executors)} cases of {duration:g} s, '
+          f'ROS_DOMAIN_ID {domain}, node logs in {log_dir}', flush=True)
+    receiver = Receiver(domain, options.all_topics)
+    rows = []
+    try:
+        for executor in executors:
+            for rate in rates:
+                row = run_case(receiver, env, rate, duration, executor, log_dir)
+                rows.append(row)
+                print(f"  {executor} @ {rate:g} Hz: lost {row.get('lost', '?')}, "
+                      f"p99 {row.get('p99_us', math.nan):.0f} µs, "
+                      f"cpu {row.get('cpu_pct', math.nan):.1f} %", flush=True)
+    finally:
+        receiver.close()
+    print_table(rows, options.all_topics)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.path.insert(0, HERE)
+    sys.exit(main())

@@ -1,0 +1,188 @@
+"""The bulk replay (compiled, chunk at a time) writes exactly what the reference replay writes.
+
+An input bag with every anomaly (NaN, duplicates, steps back, a loop that resets, gaps,
+missing accelerations, fixes with and without a fix, a big-endian message the compiled
+decoder hands to rclpy, a passthrough topic, an output topic in the input, frame_ids of many
+lengths, epoch-sized stamps) replayed both ways: the same messages in the same order, byte
+for byte; the same counters; the bulk output read by rosbags, mcap-ros2-support and mcap;
+its metadata.yaml equal to the reference's; and the output CDR equal to rclpy's.
+"""
+import struct
+
+from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+from sensor_msgs.msg import NavSatFix
+from std_msgs.msg import String
+import yaml
+
+from gyro_platform.bag.reader import BagReader
+from gyro_platform.bag.writer import BagWriter
+from gyro_platform.replay import node_values, replay
+
+N = 1200                       # velocity samples at 100 Hz
+T0 = 1_700_000_000_000_000_000
+STEP = 10_000_000
+FRAME = 'platform_local_enu'   # 18 chars: header padding of 5 bytes
+PARAMS = {'initial_error': [1e-4, -2e-4, 5e-5], 'initial_latitude': 30.0, 'frame_id': FRAME,
+          'max_speed': 80.0, 'max_gap': 0.05, 'reset_threshold': 0.5}
+
+
+def big_endian_twist(ns, x, y, z):
+    """A TwistStamped in big-endian CDR (encapsulation 00 00), frame 'be'."""
+    sec, nsec = divmod(ns, 1_000_000_000)
+    head = b'\x00\x00\x00\x00' + struct.pack('>iiI', sec, nsec, 3) + b'be\x00'
+    head += b'\x00' * ((-(len(head) - 4)) % 8)
+    return head + struct.pack('>6d', x, y, z, 0.0, 0.0, 0.0)
+
+
+def anomaly_bag(path, rng):
+    frames = ['', 'e', 'en', 'enu', 'enu_', 'local_en', 'a_long_frame_id_17']
+    with BagWriter(path) as w:
+        w.add_topic('/base/velocity', 'geometry_msgs/msg/TwistStamped')
+        w.add_topic('/base/acceleration', 'geometry_msgs/msg/AccelStamped')
+        w.add_topic('/base/fix', 'sensor_msgs/msg/NavSatFix')
+        w.add_topic('/notes', 'std_msgs/msg/String')
+        w.add_topic('/platform/tilt', 'geometry_msgs/msg/Vector3Stamped')   # never copied
+        ns = T0
+        for i in range(N):
+            t = (ns - T0) / 1e9
+            v = TwistStamped()
+            v.header.stamp.sec, v.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+            v.header.frame_id = frames[i % len(frames)]
+            v.twist.linear.x = 15.0 * np.cos(0.1 * t) + 2.0
+            v.twist.linear.y = 15.0 * np.sin(0.1 * t)
+            a = AccelStamped()
+            a.header = v.header
+            a.accel.linear.x, a.accel.linear.y = -1.5 * np.sin(0.1 * t), 1.5 * np.cos(0.1 * t)
+            r = rng.random()
+            if r < 0.02:
+                v.twist.linear.y = float('nan')
+            elif r < 0.03:
+                v.twist.linear.x = 100.0                       # above max_speed
+            log = ns + 1000
+            if i == 500:
+                w.write('/base/velocity', big_endian_twist(ns, v.twist.linear.x,
+                                                           v.twist.linear.y, 0.0), log)
+            else:
+                w.write('/base/velocity', v, log)
+            if rng.random() < 0.03:
+                w.write('/base/velocity', v, log)              # duplicate
+            if i > 100 and rng.random() < 0.9:
+                w.write('/base/acceleration', a, log)          # else: missing
+            if rng.random() < 0.03:
+                f = NavSatFix()
+                f.header = v.header
+                f.status.status = int(rng.choice([-1, 0, 2]))  # NO_FIX is ignored
+                f.latitude, f.longitude = 30.0 + 1e-5 * i, 5.0
+                w.write('/base/fix', f, log)
+            if rng.random() < 0.01:
+                w.write('/notes', String(data='x' * int(rng.integers(0, 30))), log)
+            if i % 300 == 7:
+                w.write('/platform/tilt', Vector3Stamped(), log)
+            r = rng.random()
+            if r < 0.02:
+                back = TwistStamped()
+                back.header.stamp.sec, back.header.stamp.nanosec = divmod(
+                    ns - int(rng.integers(1, 30)) * STEP, 1_000_000_000)
+                back.twist = v.twist
+                w.write('/base/velocity', back, log)          # late, rejected
+            if i == 800:
+                ns -= 200 * STEP                               # the bag loops: reset
+            elif r < 0.035:
+                ns += int(rng.integers(6, 50)) * STEP          # gap
+            ns += STEP
+    return path
+
+
+@pytest.fixture(scope='module')
+def replays(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('bulk')
+    bag = anomaly_bag(tmp / 'input', np.random.default_rng(7))
+    values = node_values(PARAMS)
+    ref = replay(bag, tmp / 'reference', values, progress=False, bulk=False)
+    bulk = replay(bag, tmp / 'bulk', values, progress=False)
+    return tmp, ref, bulk
+
+
+def test_bulk_output_equals_reference_output(replays):
+    tmp, ref, bulk = replays
+    assert (ref.path, bulk.path) == ('reference', 'bulk')
+    assert bulk.counters == ref.counters
+    for key in ('rejected_nonfinite', 'rejected_speed', 'rejected_duplicate',
+                'rejected_backwards', 'gaps', 'resets', 'unpaired', 'accepted'):
+        assert ref.counters[key] > 0, key
+    assert (bulk.messages, bulk.input_samples, bulk.states) == \
+        (ref.messages, ref.input_samples, ref.states)
+    a = list(BagReader(tmp / 'reference').raw_messages())
+    b = list(BagReader(tmp / 'bulk').raw_messages())
+    assert len(a) == len(b) > 4 * N
+    assert a == b                     # topic, type, log time and CDR bytes, in order
+
+
+def test_bulk_bag_metadata_equals_reference(replays):
+    tmp, _, _ = replays
+    ref = yaml.safe_load((tmp / 'reference' / 'metadata.yaml').read_text())
+    got = yaml.safe_load((tmp / 'bulk' / 'metadata.yaml').read_text())
+    for info in (ref, got):
+        info['rosbag2_bagfile_information']['relative_file_paths'] = None
+        info['rosbag2_bagfile_information']['files'][0]['path'] = None
+    assert got == ref
+
+
+def test_bulk_bag_is_read_by_rosbags_mcap_ros2_and_mcap(replays):
+    tmp, _, bulk = replays
+    bag = tmp / 'bulk'
+    with Reader(bag) as reader:
+        assert reader.message_count == bulk.messages - 4 + 3 * bulk.states   # 4: /platform/tilt
+    with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        tilt = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
+                if c.topic == '/platform/tilt']
+    assert len(tilt) == bulk.states and tilt[0].header.frame_id == FRAME
+    with open(bag / 'bulk_0.mcap', 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == reader_count(bag)
+        assert len(summary.chunk_indexes) == summary.statistics.chunk_count > 1
+        orientation = [d.decoded_message for d in reader.iter_decoded_messages(
+            topics=['/platform/orientation'])]
+    assert len(orientation) == bulk.states
+    q = orientation[-1].quaternion
+    assert abs(q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2 - 1.0) < 1e-12
+
+
+def reader_count(bag):
+    return sum(t.count for t in BagReader(bag).info().topics.values())
+
+
+def test_bulk_output_cdr_is_rclpys(replays):
+    """Each output message: rclpy reads it, and serialize_message gives the same bytes except
+    the header's alignment padding (uninitialised in rclpy, zero here)."""
+    tmp, _, _ = replays
+    pad = slice(16 + len(FRAME) + 1, 4 + ((16 + len(FRAME) + 1 - 4 + 7) & ~7))
+    types = {'/platform/orientation': QuaternionStamped, '/platform/error': QuaternionStamped,
+             '/platform/tilt': Vector3Stamped}
+    seen = 0
+    for topic, _, log_time, data in BagReader(tmp / 'bulk').raw_messages(list(types)):
+        msg = deserialize_message(data, types[topic])
+        again = bytearray(serialize_message(msg))
+        again[pad] = bytes(pad.stop - pad.start)
+        assert bytes(again) == data
+        assert log_time == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        seen += 1
+    assert seen > 3 * N // 2
+
+
+def test_bulk_can_be_required_or_refused(tmp_path, replays):
+    tmp, _, _ = replays
+    with pytest.raises(ValueError, match='bulk replay cannot be used: a simulator'):
+        replay(tmp / 'input', tmp_path / 'o', {}, progress=False, bulk=True,
+               simulator=object())
+    summary = replay(tmp / 'input', tmp_path / 'o2', {}, progress=False, bulk=False)
+    assert 'reference (per message): disabled' in summary.text()
