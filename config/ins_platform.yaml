@@ -3,7 +3,7 @@
 #
 # Load with: gyro_platform_node --ros-args --params-file config/ins_platform.yaml
 # The key is the node name; after remapping it (-r __node:=other) write that name or '/**'.
-# Every parameter, its unit and range: docs/ros_node.md. Omitted ones take their defaults.
+# Every parameter, its unit and range: the README. Omitted ones take their defaults.
 gyro_platform_node:
   ros__parameters:
     system: ins_platform
@@ -17,7 +17,7 @@ gyro_platform_node:
     initial_error_rate: [0.0, 0.0, 0.0]  # rad/s
     pendulosity: 1.0           # kg*m
     max_step: 0.01             # s
-    # --- the node (docs/ros_node.md) ---
+    # --- the node (the README) ---
     frame_id: enu
     max_speed: 1000.0          # m/s, faster velocity samples are rejected
     max_acceleration: 200.0    # m/s^2, larger acceleration samples are rejected

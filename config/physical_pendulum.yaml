@@ -4,7 +4,7 @@
 #
 # Load with: gyro_platform_node --ros-args --params-file config/physical_pendulum.yaml
 # The key is the node name; after remapping it (-r __node:=other) write that name or '/**'.
-# Every parameter, its unit and range: docs/ros_node.md. Omitted ones take their defaults.
+# Every parameter, its unit and range: the README. Omitted ones take their defaults.
 gyro_platform_node:
   ros__parameters:
     system: physical_pendulum
@@ -21,7 +21,7 @@ gyro_platform_node:
     polar_inertia: 0.1         # kg*m^2, I3
     spin_rate: 0.0             # rad/s
     max_step: 0.001            # s
-    # --- the node (docs/ros_node.md) ---
+    # --- the node (the README) ---
     frame_id: enu
     max_speed: 1000.0          # m/s, faster velocity samples are rejected
     max_acceleration: 200.0    # m/s^2, larger acceleration samples are rejected

@@ -1,7 +1,8 @@
-"""The node's ROS parameters: every core parameter plus the node's own rows, with descriptors.
+"""
+The node's ROS parameters: every core parameter plus the node's own rows, with descriptors.
 
 One table, :data:`NODE_PARAMETERS` (same :class:`ParamSpec` as the core's table), feeds the
-ParameterDescriptors, the validation of overrides and the parameter table in docs/ros_node.md.
+ParameterDescriptors, the validation of overrides and the parameter table in the README.
 
 Overrides (``--params-file``, ``-p name:=value``) are validated with ``ParamSpec.check`` before
 they reach rclpy, so
@@ -38,7 +39,7 @@ NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
        low=0.0, high=1e7, open_low=True, structural=True),
     _P('max_gap', 'float', _GATE.max_gap, 's',
        'A time step between accepted samples longer than this is a gap: counted and warned '
-       'about (see docs/ros_node.md for what the simulator does across it).',
+       'about (see the README for what the simulator does across it).',
        low=0.0, high=1e9, open_low=True, structural=True),
     _P('reset_threshold', 'float', _GATE.reset_threshold, 's',
        'A stamp that goes back by more than this (a looping bag) resets the simulation with a '
@@ -114,7 +115,8 @@ def declare_node_parameters(node) -> dict[str, Any]:
 
 
 def declare_specs(node, specs) -> dict[str, Any]:
-    """Declare each :class:`ParamSpec` of ``specs`` on ``node``; return ``{name: value}``.
+    """
+    Declare each :class:`ParamSpec` of ``specs`` on ``node``; return ``{name: value}``.
 
     Overrides are checked with ``spec.check`` first (ints accepted for floats).
 
