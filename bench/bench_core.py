@@ -1,4 +1,5 @@
-"""Core benchmark: compiled simulate() against the numpy reference and solve_ivp(DOP853).
+"""
+Core benchmark: compiled simulate() against the numpy reference and solve_ivp(DOP853).
 
 Prints, from one run on this machine: steps/s of the numpy reference Simulator (per-step
 RK4), of the compiled simulate() (best and median of repeats) and of scipy's
@@ -33,15 +34,15 @@ import time
 import numpy as np
 
 RATE = 100.0
-PARAMS = dict(system='schuler_pendulum', reference_trihedron='azimuth_free',
-              initial_latitude=45.0, initial_error=[1e-3, 0.0, 0.0], max_step=0.01)
+PARAMS = {'system': 'schuler_pendulum', 'reference_trihedron': 'azimuth_free',
+          'initial_latitude': 45.0, 'initial_error': [1e-3, 0.0, 0.0], 'max_step': 0.01}
 SPEED, RADIUS = 25.0, 800.0
 FINE = 40  # RK4 steps per sample of the fine reference
 NOISE_V, NOISE_A = 0.05, 0.05  # m/s, m/s²: white noise on the samples of the noisy case
 
 
 def circle(n: int, rate: float = RATE):
-    """t (s), velocity (m/s) and acceleration (m/s²) of the circle, ENU."""
+    """Return t (s), velocity (m/s) and acceleration (m/s²) of the circle, ENU."""
     t = np.arange(n) / rate
     w = SPEED / RADIUS
     vel = np.stack([SPEED * np.cos(w * t), SPEED * np.sin(w * t), 0 * t], 1)
@@ -60,8 +61,12 @@ def timings(fn, repeat: int) -> list[float]:
 
 
 class PiecewiseHermite:
-    """The simulator's base motion over all samples: on each interval the cubic Hermite
-    through (v, a) at its ends (base_motion.HermiteInterval), found by bisection."""
+    """
+    The simulator's base motion over all samples.
+
+    On each interval the cubic Hermite through (v, a) at its ends (base_motion.HermiteInterval),
+    found by bisection.
+    """
 
     def __init__(self, t, vel, acc):
         from gyro_platform.core.base_motion import HermiteInterval
@@ -75,7 +80,8 @@ class PiecewiseHermite:
 
 
 def attitudes(params: dict, t, vel, acc, backend: str) -> np.ndarray:
-    """λ (N, 4) at the samples (instrument relative to the reference trihedron), streamed.
+    """
+    λ (N, 4) at the samples (instrument relative to the reference trihedron), streamed.
 
     The accuracy measure is λ itself: the platform's tilt hardly moves in a minute here (its
     errors are round-off for every method), while λ turns with the trihedron and the spin.
@@ -90,14 +96,17 @@ def attitudes(params: dict, t, vel, acc, backend: str) -> np.ndarray:
 
 
 def lambda_error(lam: np.ndarray, ref: np.ndarray) -> float:
-    """max |λ/|λ| - λ_ref| over the samples after the first (quaternion units ~ rad/2)."""
+    """Return max |λ/|λ| - λ_ref| over the samples after the first (quaternion units ~ rad/2)."""
     unit = lam[1:] / np.linalg.norm(lam[1:], axis=1, keepdims=True)
     return float(np.max(np.abs(unit - ref[1:])))
 
 
 def dop853(t, vel, acc, rtol: float, atol: float):
-    """solve_ivp(DOP853) of SecondOrderDynamics.rhs over the samples: (λ (N, 4), s,
-    f-evals)."""
+    """
+    Run solve_ivp(DOP853) of SecondOrderDynamics.rhs over the samples.
+
+    Returns (λ (N, 4), s, f-evals).
+    """
     from scipy.integrate import solve_ivp
     from gyro_platform.core.simulator import Simulator
     sim = Simulator(PARAMS, backend='numpy')
@@ -115,8 +124,12 @@ def dop853(t, vel, acc, rtol: float, atol: float):
 
 
 def accuracy(name: str, t, vel, acc) -> dict:
-    """Errors in λ of ours, the numpy path and DOP853 (tolerance tightened until it matches
-    ours) against the fine reference, and the speeds of the numpy path and DOP853."""
+    """
+    Return the errors in λ of ours, the numpy path and DOP853 against the fine reference.
+
+    DOP853's tolerance is tightened until it matches ours.  Also returns the speeds of the numpy
+    path and DOP853.
+    """
     from gyro_platform.core.simulator import simulate
     print(f'{name}: {t[-1]:g} s of motion', flush=True)
     fine = attitudes(dict(PARAMS, max_step=0.01 / FINE), t, vel, acc, 'compiled')
@@ -137,11 +150,12 @@ def accuracy(name: str, t, vel, acc) -> dict:
         if err <= our_err:
             break
     rtol, atol, ivp_err, ivp_s, nfev = tried[-1]
-    return dict(name=name, duration=t[-1], our_err=our_err, numpy_rate=(n_np - 1) / numpy_s,
-                numpy_err=lambda_error(numpy_lam, fine[:n_np]),
-                numpy_agree=float(np.nanmax(np.abs(numpy_lam - ours[:n_np]))), rtol=rtol,
-                atol=atol, ivp_err=ivp_err, ivp_rate=(len(t) - 1) / ivp_s, nfev=nfev,
-                matched=ivp_err <= our_err)
+    return {'name': name, 'duration': t[-1], 'our_err': our_err,
+            'numpy_rate': (n_np - 1) / numpy_s,
+            'numpy_err': lambda_error(numpy_lam, fine[:n_np]),
+            'numpy_agree': float(np.nanmax(np.abs(numpy_lam - ours[:n_np]))), 'rtol': rtol,
+            'atol': atol, 'ivp_err': ivp_err, 'ivp_rate': (len(t) - 1) / ivp_s, 'nfev': nfev,
+            'matched': ivp_err <= our_err}
 
 
 def cold_compile() -> tuple[float, float]:

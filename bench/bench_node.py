@@ -46,7 +46,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 VENV_BIN = os.path.join(sys.prefix, 'bin')
 NODE_EXE = os.path.join(VENV_BIN, 'gyro_platform_node')
 DOMAIN_RANGE = (200, 231)       # this bench's ROS_DOMAIN_IDs (tests use 100..199)
-START_TIMEOUT_S = 120.0         # node start-up incl. a cold numba cache, plus discovery
+START_TIMEOUT_S = 60.0          # node start-up incl. a cold numba cache, plus discovery
 DRAIN_TIMEOUT_S = 5.0           # after the last publish, for the last outputs to arrive
 EXIT_TIMEOUT_S = 10.0           # after SIGINT; then SIGKILL (and the table says so)
 SPEED, RADIUS = 25.0, 800.0     # the circle the publisher drives, m/s and m
@@ -159,7 +159,7 @@ class Receiver:
             for name, kind in (('error', QuaternionStamped), ('tilt', Vector3Stamped)):
                 self.subs.append(self.node.create_subscription(
                     kind, f'platform/{name}', self._counter(name), qos))
-        self.executor = make_executor(True)
+        self.executor = make_executor(True, self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -176,10 +176,11 @@ class Receiver:
         return count
 
     def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
         from gyro_platform.ros.process import spin_events_executor
         try:
             spin_events_executor(self.executor, self.context)
-        except Exception:  # noqa: BLE001  the context is shut down at close()
+        except ExternalShutdownException:  # close() shuts the context down
             pass
 
     def node_sees_publishers(self) -> bool:

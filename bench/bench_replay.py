@@ -1,4 +1,5 @@
-"""Replay throughput and memory: a one-hour 100 Hz base-motion bag, end to end.
+"""
+Replay throughput and memory: a one-hour 100 Hz base-motion bag, end to end.
 
 Prints, side by side:
 

@@ -1,4 +1,5 @@
-"""`make bench`: every benchmark, one after the other, each printing its figures.
+"""
+`make bench`: every benchmark, one after the other, each printing its figures.
 
 Figures are measured side by side in one run (ours against scipy, the numpy path, the plain
 decoder); nothing here is a pass/fail test.  `python bench/run_all.py core node replay` runs a

@@ -1,4 +1,5 @@
-"""The ``gyro-platform`` command: ``info``, ``bag repair``, ``replay``, ``report`` (and ``sweep``).
+"""
+The ``gyro-platform`` command: ``info``, ``bag repair``, ``replay``, ``report`` (and ``sweep``).
 
 Every error the user can cause (missing or damaged bag, bad parameter file, existing output)
 is printed as one line ``gyro-platform: error: ...`` with exit status 2; nothing is overwritten.
@@ -74,7 +75,7 @@ def cmd_report(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``gyro-platform`` (all subcommands)."""
+    """Build the argument parser of ``gyro-platform`` (all subcommands)."""
     parser = argparse.ArgumentParser(
         prog='gyro-platform',
         description='Gyro-platform simulator tools: bag info and repair, offline replay, '

@@ -1,4 +1,5 @@
-"""``make demo``: the main job on its embedded default, end to end.
+"""
+``make demo``: the main job on its embedded default, end to end.
 
 1. ``gyro_platform_node`` (config/schuler_pendulum.yaml, starting level, recording on)
    and ``base_motion`` (the ``aircraft`` scenario: 250 m/s, 90° turns, at 100 Hz) as processes;
@@ -212,7 +213,7 @@ def _summarise(bag: str, sent: int) -> int:
 
 
 def _comparison_plot(out_dir, core, t, vel, acc) -> str:
-    """The Schuler pendulum beside a detuned one, simulated on the same recorded motion."""
+    """Plot the Schuler pendulum beside a detuned one, simulated on the same recorded motion."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt

@@ -1,4 +1,5 @@
-"""Offline replay: base motion from a bag -> the live node's pipeline -> an output bag.
+"""
+Offline replay: base motion from a bag -> the live node's pipeline -> an output bag.
 
 The messages go through :class:`~gyro_platform.core.pipeline.SimulationPipeline` (the
 :class:`InputGate` feeding the :class:`Simulator`) in the bag's order, converted exactly as
@@ -19,12 +20,11 @@ import sys
 import time
 from typing import Any
 
-import yaml
-
 from gyro_platform.bag import cdr
 from gyro_platform.bag.reader import BagReader, BagReadError
 from gyro_platform.bag.writer import BagWriter
 from gyro_platform.core.parameters import ParameterError
+import yaml
 
 OUTPUT_TOPICS = ('/platform/orientation', '/platform/error', '/platform/tilt')
 OUTPUT_TYPES = ('geometry_msgs/msg/QuaternionStamped', 'geometry_msgs/msg/QuaternionStamped',
@@ -67,7 +67,8 @@ def _ros_parameters(doc: Any, path: str) -> dict:
 
 
 def load_params_file(path: str) -> dict:
-    """Node parameter values from a ROS params file (``config/*.yaml`` format), validated.
+    """
+    Node parameter values from a ROS params file (``config/*.yaml`` format), validated.
 
     Returns every row of ``gyro_platform.ros.params.NODE_PARAMETERS`` (defaults filled in).
     Unknown names are reported on stderr and ignored, as the node does.
@@ -76,6 +77,7 @@ def load_params_file(path: str) -> dict:
     ------
     ParameterError
         For an unreadable file or an invalid value (one line naming the parameter).
+
     """
     from gyro_platform.ros.params import BUILTIN_NAMES, NODE_BY_NAME, NODE_PARAMETERS
     try:
@@ -89,7 +91,7 @@ def load_params_file(path: str) -> dict:
     given = _ros_parameters(doc, path)
     unknown = sorted(k for k in given if k not in NODE_BY_NAME and k not in BUILTIN_NAMES)
     if unknown:
-        print(f"gyro-platform: warning: {path}: unknown parameters ignored: "
+        print(f'gyro-platform: warning: {path}: unknown parameters ignored: '
               f"{', '.join(unknown)}", file=sys.stderr)
     return {spec.name: spec.check(given[spec.name] if spec.name in given else spec.default)
             for spec in NODE_PARAMETERS}
@@ -107,7 +109,7 @@ def node_values(params: dict | None) -> dict:
 class ReplaySummary:
     """What a replay did: counts, gate counters, wall time (s)."""
 
-    input: str
+    input: str  # noqa: A003 -- a dataclass field (the input bag), not a shadowed builtin
     output: str
     messages: int = 0
     input_samples: int = 0          # velocity + acceleration + fix messages fed to the gate
@@ -119,7 +121,7 @@ class ReplaySummary:
     path_reason: str = ''           # why the reference path was used, when it was chosen
 
     def text(self) -> str:
-        """A few human lines for the terminal."""
+        """Return a few human lines for the terminal."""
         rate = self.input_samples / self.wall_s if self.wall_s > 0 else 0.0
         bad = {k: v for k, v in self.counters.items() if v and k != 'accepted'}
         lines = [f'replayed {self.input} -> {self.output}',
@@ -136,7 +138,7 @@ class ReplaySummary:
 
 
 def _decoder(msg_type: str, kind: str):
-    """Function CDR bytes -> tuple, fast path with rclpy fallback."""
+    """Return a function CDR bytes -> tuple, fast path with rclpy fallback."""
     from rclpy.serialization import deserialize_message
     from gyro_platform.bag.schemas import message_class
     cls = message_class(msg_type)
@@ -166,16 +168,23 @@ def replay(input_path: str, output_path: str, params: dict | None = None, *,
            velocity_topic: str = '/base/velocity',
            acceleration_topic: str = '/base/acceleration', fix_topic: str = '/base/fix',
            progress: bool = True, simulator=None, bulk: bool | None = None) -> ReplaySummary:
-    """Replay ``input_path`` through the node's pipeline into a new bag ``output_path``.
+    """
+    Replay ``input_path`` through the node's pipeline into a new bag ``output_path``.
 
     Parameters
     ----------
+    input_path, output_path
+        The input bag and the new output bag.
     params
         Node parameter values (core names, ``max_speed``... gate limits, ``frame_id``), e.g.
         from :func:`load_params_file`; missing ones take the node's defaults.
     simulator
         A simulator object to use instead of ``Simulator(core params)`` (benchmarks); it
         implies the reference path.
+    velocity_topic, acceleration_topic, fix_topic
+        The base-motion topics of the input bag.
+    progress
+        Show a progress bar on stderr (only when it is a terminal).
     bulk
         None (default): the bulk path (:func:`_replay_bulk`: compiled gate and simulator, a
         chunk at a time) whenever it applies, else the per-message reference path; False:
@@ -190,6 +199,7 @@ def replay(input_path: str, output_path: str, params: dict | None = None, *,
         The output exists or cannot be created.
     ParameterError
         An invalid parameter value.
+
     """
     from builtin_interfaces.msg import Time
     from gyro_platform.core.pipeline import SimulationPipeline
@@ -332,7 +342,8 @@ def _lazy_decoder(msg_type: str, kind: str):
 
 def _replay_bulk(reader: BagReader, info, values: dict, kinds: dict, output_path,
                  progress: bool) -> ReplaySummary:
-    """The replay a chunk at a time: decode, gate + simulate, build and write in bulk.
+    """
+    Run the replay a chunk at a time: decode, gate + simulate, build and write in bulk.
 
     Same messages as the reference loop of :func:`replay`, in the same order: each input
     message copied (log time and publish time = its log time), then the three outputs of

@@ -1,4 +1,5 @@
-"""``gyro-platform report``: summary table and PNG plots of a replayed or recorded bag.
+"""
+``gyro-platform report``: summary table and PNG plots of a replayed or recorded bag.
 
 Reads ``/platform/tilt`` (Vector3Stamped error angles, rad: x, y = tilt about the ideal x0, y0
 axes, z = azimuth error) and the base track from ``/base/fix`` (NavSatFix) or, without fixes,
@@ -16,11 +17,10 @@ from dataclasses import dataclass, field
 import math
 import os
 
-import numpy as np
-
 from gyro_platform.bag import cdr
 from gyro_platform.bag.reader import BagReader, BagReadError
 from gyro_platform.ros.messages import fix_is_usable
+import numpy as np
 
 BAND_S = (600.0, 4 * 3600.0)
 EARTH_RADIUS = 6_371_000.0
@@ -45,7 +45,7 @@ class Report:
     plots: list = field(default_factory=list)
 
     def table(self) -> str:
-        """The summary as an aligned two-column text table."""
+        """Return the summary as an aligned two-column text table."""
         def period(p):
             return 'n/a' if p is None else f'{p:.1f} s ({p / 60:.2f} min)'
         rows = [
@@ -65,7 +65,8 @@ class Report:
 
 
 def fft_period(t: np.ndarray, x: np.ndarray, band=BAND_S) -> float | None:
-    """Period (s) of the largest spectral peak of ``x(t)`` inside ``band``, or None.
+    """
+    Period (s) of the largest spectral peak of ``x(t)`` inside ``band``, or None.
 
     ``t`` need not be uniform: the signal is resampled linearly on a uniform grid first.
     """
@@ -96,7 +97,8 @@ def fft_period(t: np.ndarray, x: np.ndarray, band=BAND_S) -> float | None:
 
 
 def zero_crossing_period(t: np.ndarray, x: np.ndarray) -> float | None:
-    """Twice the mean spacing of the crossings of the mid-range level (needs 3 crossings).
+    """
+    Twice the mean spacing of the crossings of the mid-range level (needs 3 crossings).
 
     The mid-range ``(max + min) / 2`` is the centre of an oscillation whatever fraction of a
     cycle is recorded; the mean is biased by an incomplete last cycle.
@@ -122,7 +124,8 @@ def _decimate(*arrays, limit=_MAX_PLOT_POINTS):
 
 def report(bag: str, out_dir: str | None = None, *, orientation_topic: str = '/platform/tilt',
            fix_topic: str = '/base/fix', velocity_topic: str = '/base/velocity') -> Report:
-    """Compute the summary of ``bag`` and write the PNG plots into ``out_dir``.
+    """
+    Compute the summary of ``bag`` and write the PNG plots into ``out_dir``.
 
     ``orientation_topic`` is the Vector3Stamped error-angle topic (``/platform/tilt``).
 
@@ -130,6 +133,7 @@ def report(bag: str, out_dir: str | None = None, *, orientation_topic: str = '/p
     ------
     BagReadError
         If the bag cannot be read or has no message on ``orientation_topic``.
+
     """
     reader = BagReader(bag)
     t_ns, ex, ey, ez = array('q'), array('d'), array('d'), array('d')

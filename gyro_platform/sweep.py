@@ -1,4 +1,5 @@
-"""``gyro-platform sweep``: a Monte Carlo of initial tilts, or a sweep of one parameter.
+"""
+``gyro-platform sweep``: a Monte Carlo of initial tilts, or a sweep of one parameter.
 
 Runs an ensemble (:func:`gyro_platform.core.ensemble.simulate_ensemble`) over a built-in
 scenario of :mod:`gyro_platform.core.scenarios`, prints a table of the outcome per member

@@ -1,4 +1,5 @@
-"""Shared fixtures for the cross-process ROS tests.
+"""
+Shared fixtures for the cross-process ROS tests.
 
 * ``ros_domain_id`` (module): a ROS_DOMAIN_ID of its own for each test module, from 100..149
   (the node tests' range; the bag tests use 150..199), derived from the pid and a per-session
@@ -121,7 +122,7 @@ class RosProcess:
 
 @pytest.fixture
 def launch(ros_domain_id, tmp_path):
-    """``launch(name, *args, **env) -> RosProcess``; cwd is the test's tmp_path."""
+    """Provide ``start(name, *args, **env) -> RosProcess``; cwd is the test's tmp_path."""
     started = []
 
     def start(name: str, *args, **env):
@@ -198,6 +199,6 @@ def ros(ros_domain_id):
 
 
 def node_matched(ros_harness, publishers=(), subscriptions=(), count: int = 1):
-    """True when every publisher has >= count subscribers and every subscription publishers."""
+    """Tell whether every publisher has >= count subscribers and every subscription publishers."""
     return (all(p.get_subscription_count() >= count for p in publishers)
             and all(s.get_publisher_count() >= count for s in subscriptions))

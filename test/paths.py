@@ -1,4 +1,5 @@
-"""Base-motion paths for the physics tests, built independently of the simulator's kinematics.
+"""
+Base-motion paths for the physics tests, built independently of the simulator's kinematics.
 
 A path is given as the pivot's unit position vector n1(t) in Earth-fixed axes (ECEF: x through
 latitude 0 / longitude 0, z the polar axis).  From it we compute, by 8th-order central
@@ -35,7 +36,8 @@ def lat_lon_deg(n1: np.ndarray) -> tuple[float, float]:
 
 
 def enu_inputs(path, times: np.ndarray, radius: float, h: float = 1.0):
-    """Simulator inputs for the Earth-fixed path n1(t) on a sphere of ``radius`` (m).
+    """
+    Return simulator inputs for the Earth-fixed path n1(t) on a sphere of ``radius`` (m).
 
     Returns ``(velocity_enu, acceleration_enu)``, both (N, 3): v_E = R n1' in ENU components,
     and the time derivatives of those components, d/dt(v·e) = R n1''·e + v·(ω_en × e) with the
@@ -58,7 +60,7 @@ def enu_inputs(path, times: np.ndarray, radius: float, h: float = 1.0):
 
 
 def rotation_vector_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation vector taking unit vector a to unit vector b."""
+    """Return the smallest rotation vector taking unit vector a to unit vector b."""
     axis = np.cross(a, b)
     s = np.linalg.norm(axis)
     angle = np.arctan2(s, a @ b)
@@ -67,7 +69,8 @@ def rotation_vector_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def smooth_manoeuvre(duration: float, rate: float, seed: int, speed: float = 150.0,
                      turn: float = 0.01):
-    """Random smooth ENU velocity (sums of sines) with exact derivatives.
+    """
+    Random smooth ENU velocity (sums of sines) with exact derivatives.
 
     Returns ``(t, velocity, acceleration)``; speeds around ``speed`` m/s, heading rates up to
     about ``turn`` rad/s.

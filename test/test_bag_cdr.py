@@ -1,10 +1,9 @@
 """The struct-based CDR twins agree with rclpy.serialization."""
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped
+from gyro_platform.bag import cdr
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import NavSatFix
-
-from gyro_platform.bag import cdr
 
 FRAMES = ['', 'e', 'enu', 'abcdefg', 'abcdefgh', 'x' * 13, 'unicode-ä']
 

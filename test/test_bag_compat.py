@@ -1,5 +1,10 @@
-"""Our bags read by rosbags (Reader, AnyReader with an EMPTY typestore) and mcap-ros2-support;
-bags of rosbags.rosbag2.Writer read by ours."""
+"""
+Cross-reading of bags between ours and rosbags.
+
+Our bags read by rosbags (Reader, AnyReader with an EMPTY typestore) and mcap-ros2-support; bags of
+rosbags.rosbag2.Writer read by ours.
+"""
+from gyro_platform.bag.reader import BagReader
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
@@ -7,8 +12,6 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
-
-from gyro_platform.bag.reader import BagReader
 from test_bag_writer import write_demo_bag
 
 
@@ -64,7 +67,7 @@ def test_our_reader_yields_rclpy_messages(demo_bag):
 
 
 def write_rosbags_bag(path, n=300, rate=100.0):
-    """A bag written by rosbags' own writer (MCAP storage, file <bag>.mcap, no type hash)."""
+    """Write a bag with rosbags' own writer (MCAP storage, file <bag>.mcap, no type hash)."""
     ts = get_typestore(Stores.ROS2_JAZZY)
     Twist = ts.types['geometry_msgs/msg/TwistStamped']
     Accel = ts.types['geometry_msgs/msg/AccelStamped']

@@ -1,4 +1,5 @@
-"""A full disk never raises from write()/close(): failed state, clear error, drops counted.
+"""
+A full disk never raises from write()/close(): failed state, clear error, drops counted.
 
 Both paths are real ENOSPC on this machine: /dev/full as the MCAP stream (always), and a
 256 KiB tmpfs mounted by the test (needs root; skipped with the reason otherwise).
@@ -7,11 +8,10 @@ import os
 import subprocess
 import uuid
 
-import pytest
-
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.repair import repair_bag
 from gyro_platform.bag.writer import BagWriter
+import pytest
 from test_bag_writer import twist
 
 TOPIC = '/base/velocity'

@@ -1,18 +1,20 @@
-"""The `recorder` node: SIGTERM finalizes the bag; after SIGKILL `bag repair` recovers all but
-at most ~1.2 s of data."""
+"""
+The `recorder` node under SIGTERM and SIGKILL.
+
+SIGTERM finalizes the bag; after SIGKILL `bag repair` recovers all but at most ~1.2 s of data.
+"""
 import os
 import signal
 import time
 import zlib
 
+from conftest import wait_for
 from geometry_msgs.msg import TwistStamped
+from gyro_platform.bag.reader import BagReader, BagReadError
+from gyro_platform.bag.repair import repair_bag
 import pytest
 from rclpy.qos import qos_profile_sensor_data
 import yaml
-
-from conftest import wait_for
-from gyro_platform.bag.reader import BagReadError, BagReader
-from gyro_platform.bag.repair import repair_bag
 
 RATE_HZ = 200.0
 

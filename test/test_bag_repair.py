@@ -3,13 +3,12 @@ import os
 import subprocess
 import sys
 
+from gyro_platform.bag.reader import BagReader, BagReadError
+from gyro_platform.bag.repair import repair_bag
+from gyro_platform.cli import main
 from mcap.reader import make_reader
 import pytest
 from rosbags.rosbag2 import Reader
-
-from gyro_platform.bag.reader import BagReadError, BagReader
-from gyro_platform.bag.repair import repair_bag
-from gyro_platform.cli import main
 from test_bag_writer import write_demo_bag
 
 

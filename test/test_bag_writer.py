@@ -3,14 +3,13 @@ import os
 import time
 
 from geometry_msgs.msg import QuaternionStamped, TwistStamped
+from gyro_platform.bag.schemas import full_definition, type_hash
+from gyro_platform.bag.writer import BagExistsError, BagWriteError, BagWriter
 from mcap.reader import make_reader
 import pytest
 from rclpy.qos import qos_profile_sensor_data, QoSProfile
 from rclpy.serialization import serialize_message
 import yaml
-
-from gyro_platform.bag.schemas import full_definition, type_hash
-from gyro_platform.bag.writer import BagExistsError, BagWriteError, BagWriter
 
 # ROS_ON_WHEELS.md §2.1 item 8: the exact key set of metadata.yaml version 9.
 METADATA_KEYS = ['version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
@@ -31,7 +30,7 @@ def twist(i: int) -> TwistStamped:
 
 
 def write_demo_bag(bag_dir, n=500):
-    """n TwistStamped on /base/velocity (sensor QoS) + n/5 QuaternionStamped (reliable)."""
+    """Write n TwistStamped on /base/velocity (sensor QoS) + n/5 QuaternionStamped (reliable)."""
     with BagWriter(bag_dir) as w:
         w.add_topic('/base/velocity', 'geometry_msgs/msg/TwistStamped', qos_profile_sensor_data)
         w.add_topic('/platform/orientation', 'geometry_msgs/msg/QuaternionStamped',

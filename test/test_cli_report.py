@@ -1,11 +1,10 @@
 """`gyro-platform report`: the Schuler period found in a replayed oscillation, PNG plots."""
 import math
 
-import pytest
-
 from gyro_platform.bag.writer import BagWriter
 from gyro_platform.cli import main
 from gyro_platform.report import fft_period, report, zero_crossing_period
+import pytest
 
 R, G = 6_371_000.0, 9.81
 SCHULER = 2 * math.pi * math.sqrt(R / G)       # 5063.5 s
@@ -22,7 +21,11 @@ def test_period_estimators_on_a_sine():
 
 @pytest.fixture(scope='module')
 def replayed(tmp_path_factory):
-    """A base at rest (1 Hz velocity samples of 0 for 2.2 Schuler periods), tilted 1e-4 rad."""
+    """
+    Replay a base at rest, tilted 1e-4 rad.
+
+    1 Hz velocity samples of 0 for 2.2 Schuler periods.
+    """
     from geometry_msgs.msg import TwistStamped
     tmp = tmp_path_factory.mktemp('report')
     with BagWriter(tmp / 'rest') as w:

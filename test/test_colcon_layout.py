@@ -1,4 +1,5 @@
-"""`colcon build` (Debian's colcon + python3-colcon-ros) lays the package out as ROS expects.
+"""
+`colcon build` (Debian's colcon + python3-colcon-ros) lays the package out as ROS expects.
 
 This is what `ros2 run gyro_platform <executable>` and `--params-file` lookups rely on, on a real
 ROS 2 Jazzy machine.  CI installs colcon (.ci/run); without it the test is skipped, saying so.
@@ -8,9 +9,8 @@ import shutil
 import subprocess
 import sys
 
-import pytest
-
 from conftest import child_env
+import pytest
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
 PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'gyro_platform', 'config')
@@ -56,10 +56,14 @@ def test_install_layout(workspace):
 
 
 def test_installed_executable_runs_like_ros2_run(workspace, ros_domain_id):
-    """`ros2 run gyro_platform gyro_platform_node` is lib/gyro_platform/gyro_platform_node under
-    the prefix the ament index gives; run it with this venv's interpreter (Debian's python3 has
-    no rclpy here) after sourcing install/setup.bash, with an invalid parameter: it must start,
-    find its modules and config in the install space, and exit 2 with one line naming it."""
+    """
+    Run the installed executable as `ros2 run gyro_platform gyro_platform_node` would.
+
+    `ros2 run gyro_platform gyro_platform_node` is lib/gyro_platform/gyro_platform_node under the
+    prefix the ament index gives; run it with this venv's interpreter (Debian's python3 has no
+    rclpy here) after sourcing install/setup.bash, with an invalid parameter: it must start, find
+    its modules and config in the install space, and exit 2 with one line naming it.
+    """
     venv_prefix = os.path.dirname(os.path.dirname(sys.executable))
     script = ('source install/setup.bash && export AMENT_PREFIX_PATH="$AMENT_PREFIX_PATH:'
               f'{venv_prefix}" && '

@@ -2,11 +2,10 @@
 import math
 import re
 
-import numpy as np
-import pytest
-
 from gyro_platform.core.earth import KinematicsError
 from gyro_platform.core.simulator import simulate, Simulator
+import numpy as np
+import pytest
 
 AGREE = 1e-12  # max |compiled - numpy| over every output (rad, quaternion units, deg)
 FIELDS = ('orientation', 'error', 'tilt', 'error_angles', 'latitude', 'longitude',
@@ -63,9 +62,9 @@ def test_compiled_matches_numpy(system, extra, trihedron):
 
 def test_lagrange_top_matches_numpy():
     t, vel, acc = manoeuvre(7, n=400, dt=0.01)
-    params = dict(system='lagrange_top', equatorial_inertia=2.0, polar_inertia=1.0,
-                  pendulosity=-0.5, spin_rate=30.0, initial_error=[0.3, 0.1, 0.0],
-                  max_step=0.005)
+    params = {'system': 'lagrange_top', 'equatorial_inertia': 2.0, 'polar_inertia': 1.0,
+              'pendulosity': -0.5, 'spin_rate': 30.0, 'initial_error': [0.3, 0.1, 0.0],
+              'max_step': 0.005}
     assert_agree(simulate(params, t, vel, acc, backend='compiled'),
                  simulate(params, t, vel, acc, backend='numpy'))
 
@@ -74,8 +73,9 @@ def test_streaming_equals_batch_with_fixes():
     t, vel, acc = manoeuvre(3, n=120)
     pos = np.full((len(t), 2), np.nan)
     pos[40] = (35.001, 170.002)
-    params = dict(system='instrument_vertical', reference_trihedron='geographic',
-                  initial_latitude=35.0, initial_longitude=170.0, initial_error=[0.01, 0, 0])
+    params = {'system': 'instrument_vertical', 'reference_trihedron': 'geographic',
+              'initial_latitude': 35.0, 'initial_longitude': 170.0,
+              'initial_error': [0.01, 0, 0]}
     batch = simulate(params, t, vel, acc, pos, backend='compiled')
     ref = simulate(params, t, vel, acc, pos, backend='numpy')
     assert_agree(batch, ref)

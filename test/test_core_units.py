@@ -1,13 +1,12 @@
 """Unit tests of the quaternion algebra, the interpolant and the input gate."""
 import math
 
-import numpy as np
-import pytest
-from scipy.spatial.transform import Rotation
-
 from gyro_platform.core import quaternion as quat
 from gyro_platform.core.base_motion import derivative_at_last, HermiteInterval
 from gyro_platform.core.input_gate import GateLimits, InputGate
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
 
 RNG = np.random.default_rng(3)
 

@@ -1,10 +1,9 @@
 """simulate_ensemble: every member equals a single simulate() run with its parameters."""
-import numpy as np
-import pytest
-
 from gyro_platform.core.ensemble import simulate_ensemble
 from gyro_platform.core.parameters import ParameterError
 from gyro_platform.core.simulator import simulate
+import numpy as np
+import pytest
 
 AGREE = 1e-12  # max |ensemble member - single run| (rad, quaternion units, deg)
 
@@ -22,8 +21,8 @@ def circle(n=400, dt=0.05, speed=25.0, radius=800.0):
                                               ('gyrohorizoncompass', 'geographic')])
 def test_members_equal_single_runs(system, trihedron):
     t, vel, acc = circle()
-    params = dict(system=system, reference_trihedron=trihedron, initial_latitude=50.0,
-                  max_step=0.02)
+    params = {'system': system, 'reference_trihedron': trihedron, 'initial_latitude': 50.0,
+              'max_step': 0.02}
     rng = np.random.default_rng(5)
     err = rng.normal(0, 0.02, (5, 3))
     rate = rng.normal(0, 1e-4, (5, 3))
@@ -48,8 +47,8 @@ def test_tuning_ratio_sweep_and_own_tracks():
     lm, radius = 2.0, 6_371_000.0
     ratios = np.array([0.8, 1.0, 1.25])
     latitudes = np.array([10.0, 10.0, 60.0])  # the third member gets a track of its own
-    params = dict(system='physical_pendulum', pendulosity=lm, polar_inertia=lm * radius,
-                  initial_error=[1e-3, 0.0, 0.0])
+    params = {'system': 'physical_pendulum', 'pendulosity': lm, 'polar_inertia': lm * radius,
+              'initial_error': [1e-3, 0.0, 0.0]}
     overrides = {'equatorial_inertia': ratios * lm * radius, 'initial_latitude': latitudes}
     summary = simulate_ensemble(params, t, vel, acc, overrides=overrides)
     tilt = simulate_ensemble(params, t, vel, acc, overrides=overrides, keep='tilt')
@@ -79,8 +78,12 @@ def test_bad_input():
 
 
 def test_members_across_chunks_and_failure():
-    """More members than one vectorised chunk (compiled.MEMBER_CHUNK): the padding is dropped
-    and the members past the first chunk are still single runs; a failing member is named."""
+    """
+    More members than one vectorised chunk (compiled.MEMBER_CHUNK).
+
+    The padding is dropped and the members past the first chunk are still single runs; a failing
+    member is named.
+    """
     from gyro_platform.core import compiled
     t, vel, acc = circle(n=40)
     m_count = compiled.MEMBER_CHUNK + 3

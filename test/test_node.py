@@ -1,4 +1,5 @@
-"""gyro_platform_node as a subprocess: outputs equal simulate(), bad input, sim time, shutdown.
+"""
+gyro_platform_node as a subprocess: outputs equal simulate(), bad input, sim time, shutdown.
 
 The test process publishes base motion with its own rclpy node (conftest.RosHarness) and
 collects the node's outputs.  Tolerances: outputs vs simulate() 1e-12 (absolute, per quaternion
@@ -9,21 +10,20 @@ import os
 import signal
 
 from builtin_interfaces.msg import Time
+from conftest import REPO, wait_for
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped
+from gyro_platform import simulate
+from gyro_platform.core.scenarios import make_scenario, sample_scenario
+from gyro_platform.ros.diagnostics import values_of
+from gyro_platform.ros.messages import msg_to_quaternion, seconds_to_stamp, stamp_to_seconds
+from gyro_platform.ros.params import core_params, NODE_PARAMETERS
 import numpy as np
 import pytest
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import NavSatFix
 import yaml
-
-from conftest import REPO, wait_for
-from gyro_platform import simulate
-from gyro_platform.core.scenarios import make_scenario, sample_scenario
-from gyro_platform.ros.diagnostics import values_of
-from gyro_platform.ros.messages import msg_to_quaternion, stamp_to_seconds, seconds_to_stamp
-from gyro_platform.ros.params import core_params, NODE_PARAMETERS
 
 TOL = 1e-12
 START_S = 120.0     # node start-up (numba compiles its kernels on a fresh install) + discovery
@@ -32,7 +32,7 @@ INS_CONFIG = os.path.join(REPO, 'config', 'ins_platform.yaml')
 
 
 def on_stamps(t):
-    """The float times the node sees for stamps made from t (rounded to whole ns)."""
+    """Return the float times the node sees for stamps made from t (rounded to whole ns)."""
     return np.array([stamp_to_seconds(seconds_to_stamp(x)) for x in t])
 
 
@@ -128,7 +128,7 @@ def paced(ros, items, rate_hz=400.0):
 
 
 def assert_outputs_match(io, result, first=0):
-    """The node's outputs [first:first+N] equal simulate()'s result within TOL."""
+    """Assert the node's outputs [first:first+N] equal simulate()'s result within TOL."""
     n = len(result.t)
     got_t = np.array([stamp_to_seconds(m.header.stamp) for m in io.orientation[first:first + n]])
     np.testing.assert_array_equal(got_t, result.t)
@@ -142,7 +142,7 @@ def assert_outputs_match(io, result, first=0):
 
 
 EVENTS_BROKEN = pytest.mark.xfail(
-    reason="rclpy 7.1.6 wheels: EventsExecutor never fires timers and drops most samples of "
+    reason='rclpy 7.1.6 wheels: EventsExecutor never fires timers and drops most samples of '
     'two best-effort subscriptions (measured); the option stays, marked experimental',
     strict=False)
 

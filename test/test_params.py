@@ -1,13 +1,7 @@
-"""The node's parameter table, descriptors and the config/*.yaml params files (in-process rclpy)."""
+"""The node's parameter table, descriptors and config/*.yaml params files (in-process rclpy)."""
 import glob
 import math
 import os
-
-import numpy as np
-import pytest
-import rclpy
-from rcl_interfaces.msg import ParameterType
-import yaml
 
 from gyro_platform import ParameterError, simulate
 from gyro_platform.core.input_gate import GateLimits
@@ -16,6 +10,11 @@ from gyro_platform.core.scenarios import make_scenario, sample_scenario
 from gyro_platform.ros.node import GyroPlatformNode, NODE_NAME
 from gyro_platform.ros.params import (core_params, descriptor, gate_limits, NODE_BY_NAME,
                                       NODE_PARAMETERS)
+import numpy as np
+import pytest
+from rcl_interfaces.msg import ParameterType
+import rclpy
+import yaml
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIGS = sorted(glob.glob(os.path.join(REPO, 'config', '*.yaml')))

@@ -1,19 +1,19 @@
-"""The papers' exact and particular solutions as oracles (EQUATIONS.md §9).
+"""
+The papers' exact and particular solutions as oracles (EQUATIONS.md §9).
 
 Each dynamics case runs at two step sizes.  Where the oracle is exactly representable (λ ≡ 1) both
 runs must hit it to round-off; where the run has truncation error, the error ratio shows order 4.
 """
 import math
 
+from gyro_platform import simulate, Simulator
+from gyro_platform.core import quaternion as quat
 import numpy as np
+from paths import (darboux_rate, derivatives, enu_basis, enu_inputs, lat_lon_deg,
+                   rotation_vector_between, smooth_manoeuvre)
 import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import ellipj, ellipk
-
-from gyro_platform import simulate, Simulator
-from gyro_platform.core import quaternion as quat
-from paths import (darboux_rate, derivatives, enu_basis, enu_inputs, lat_lon_deg,
-                   rotation_vector_between, smooth_manoeuvre)
 
 R, G = 6_371_000.0, 9.81
 NU = math.sqrt(G / R)
@@ -29,8 +29,11 @@ def angle_to_identity(q: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize('system', ['schuler_pendulum', 'ins_platform'])
 @pytest.mark.parametrize('max_step', [2.0, 0.5])
 def test_schuler_tuned_platform_stays_on_azimuth_free_trihedron(system, max_step):
-    """§9 row 1: λ ≡ 1 in the azimuth-free trihedron under arbitrary smooth manoeuvres, on a
-    rotating Earth.  Tolerance 1e-10 rad on the error angle, at both step sizes."""
+    """
+    §9 row 1: λ ≡ 1 in the azimuth-free trihedron under arbitrary smooth manoeuvres.
+
+    On a rotating Earth; tolerance 1e-10 rad on the error angle, at both step sizes.
+    """
     t, vel, acc = smooth_manoeuvre(3 * 3600, 1.0, seed=1, speed=250.0, turn=0.02)
     params = {'system': system, 'reference_trihedron': 'azimuth_free',
               'initial_latitude': 52.0, 'initial_longitude': 13.0, 'max_step': max_step}
@@ -62,13 +65,16 @@ def _iv_and_ghc_errors(trihedron, max_step):
 
 @pytest.mark.parametrize('trihedron', ['darboux', 'azimuth_free', 'geographic'])
 def test_instrument_vertical_and_gyrocompass_particular_solutions(trihedron):
-    """§9 rows 3 and 4: the instrument vertical and the gyrohorizoncompass follow the Darboux
-    trihedron (λ = 1 there), and λ4 = lm·v, under a smooth manoeuvre on the rotating Earth.
+    """
+    §9 rows 3, 4: the instrument vertical and the gyrohorizoncompass follow the Darboux trihedron.
+
+    λ = 1 there, and λ4 = lm·v, under a smooth manoeuvre on the rotating Earth.
 
     Integrated in the Darboux trihedron the instrument vertical is exact: error ≤ 1e-14 rad at
     both steps.  In the other trihedra it must turn with the Darboux azimuth, and the
-    gyrocompass integrates λ4, both with RK4's 4th-order truncation error: ≤ 1e-10 rad at max_step 0.5 s and 0.25 s, ratio 12..20; the tilt
-    stays ≤ 1e-12 rad.  λ4 relative error ≤ 1e-10.
+    gyrocompass integrates λ4, both with RK4's 4th-order truncation error: ≤ 1e-10 rad at
+    max_step 0.5 s and 0.25 s, ratio 12..20; the tilt stays ≤ 1e-12 rad.  λ4 relative error
+    ≤ 1e-10.
     """
     coarse = _iv_and_ghc_errors(trihedron, 0.5)
     fine = _iv_and_ghc_errors(trihedron, 0.25)
@@ -96,8 +102,10 @@ def _heading_circle(duration, rate, speed=120.0, heading_rate=0.004):
 
 @pytest.mark.parametrize('max_step', [1.0, 0.5])
 def test_darboux_relative_equilibrium_kappa_rate_is_plus_r0(max_step):
-    """§9 row 2: relative to the Darboux trihedron the Schuler pendulum is
-    λ = (cos κ/2, 0, 0, -sin κ/2) with κ' = +r0.  The paper prints κ' = -r0 (C§6, C§7);
+    """
+    §9 row 2: the Schuler pendulum relative to the Darboux trihedron, with κ' = +r0.
+
+    There it is λ = (cos κ/2, 0, 0, -sin κ/2) with κ' = +r0.  The paper prints κ' = -r0 (C§6, C§7);
     EQUATIONS.md says that is wrong, and this test shows it: -r0 misses by O(1).
 
     Oracle: κ(t) = ∫ r0 dt with r0 = Ω + v_e tan φ / R (heading rate plus the geographic
@@ -144,7 +152,7 @@ def _pendulum_at_rest(theta0, duration, max_step):
 
 
 def _upward_crossings(t, x):
-    """Times where x crosses zero upward, by cubic interpolation through 4 samples."""
+    """Return times where x crosses zero upward, by cubic interpolation through 4 samples."""
     out = []
     for i in np.nonzero((x[:-1] < 0) & (x[1:] >= 0))[0]:
         j = slice(max(i - 1, 0), i + 3)
@@ -156,7 +164,8 @@ def _upward_crossings(t, x):
 
 @pytest.mark.parametrize('max_step', [20.0, 10.0])
 def test_small_tilt_oscillates_with_schuler_period(max_step):
-    """§9 row 5, small tilt: period 2π√(R/g) = 5063.48 s = 84.39 min, within 1e-6 relative.
+    """
+    §9 row 5, small tilt: period 2π√(R/g) = 5063.48 s = 84.39 min, within 1e-6 relative.
 
     θ0 = 1e-5 rad, so the amplitude correction to the period (θ0²/16 = 6e-12) is far below the
     tolerance; the period is measured over three oscillations from interpolated zero crossings.
@@ -170,9 +179,12 @@ def test_small_tilt_oscillates_with_schuler_period(max_step):
 
 
 def test_large_tilt_follows_exact_pendulum_solution_with_order_four():
-    """§9 row 5, large tilt θ0 = 1 rad: θ = 2 arcsin(k cd(νt | k²)), k = sin(θ0/2), period
-    4K(k²)/ν.  Error at the sample times ≤ 1e-8 rad at max_step 10 s, and halving the step
-    cuts it by 2⁴ (ratio between 12 and 20): the integrator is 4th order."""
+    """
+    §9 row 5, large tilt θ0 = 1 rad: θ = 2 arcsin(k cd(νt | k²)), k = sin(θ0/2).
+
+    Period 4K(k²)/ν.  Error at the sample times ≤ 1e-8 rad at max_step 10 s, and halving the step
+    cuts it by 2⁴ (ratio between 12 and 20): the integrator is 4th order.
+    """
     theta0 = 1.0
     k = math.sin(theta0 / 2)
     period = 4 * ellipk(k * k) / NU
@@ -192,7 +204,8 @@ def test_large_tilt_follows_exact_pendulum_solution_with_order_four():
 # ---------------------------------------------------------------------------- §9 row 9
 @pytest.mark.parametrize('max_step', [2.0, 1.0])
 def test_untuned_pendulum_matches_error_theory(max_step):
-    """§9 row 9: an untuned pendulum (L = I1/lm = R/2) accelerated along the equator.
+    """
+    §9 row 9: an untuned pendulum (L = I1/lm = R/2) accelerated along the equator.
 
     Oracle: the exact scalar equation β'' = [w1 cos β - (g + w3) sin β]/L - q0', with
     w1 = v', w3 = -v²/R, q0' = w1/R, integrated by DOP853 at rtol 1e-12.  Tolerance 1e-11 rad
@@ -233,9 +246,13 @@ def test_untuned_pendulum_matches_error_theory(max_step):
 
 # ---------------------------------------------------------------------------- §9 row 7 (Z§2)
 def _zhbanov_n0_path(a_len, b_len, beta_amp, beta_freq):
-    """n1 = μ + l/2 with l(t) = A cos νt e1 + B sin νt e2 (an ellipse in a fixed plane, Z(2.4)),
-    μ ⊥ l, μ² + (|l|/2)² = 1, turned about l by β(t) = β_amp sin(β_freq t): Z(2.5)-(2.6).
-    The frame (e1, e2, e3) is tilted so that the track crosses mid latitudes."""
+    """
+    Return the base path n1 = μ + l/2 of Z(2.4)-(2.6).
+
+    l(t) = A cos νt e1 + B sin νt e2 (an ellipse in a fixed plane, Z(2.4)), μ ⊥ l, μ² + (|l|/2)² =
+    1, turned about l by β(t) = β_amp sin(β_freq t): Z(2.5)-(2.6).  The frame (e1, e2, e3) is
+    tilted so that the track crosses mid latitudes.
+    """
     rot = np.array(quat.to_matrix(quat.from_rotation_vector([0.4, -0.7, 0.2])))
     e1, e2, e3 = rot[:, 0], rot[:, 1], rot[:, 2]
 
@@ -255,9 +272,13 @@ def _zhbanov_n0_path(a_len, b_len, beta_amp, beta_freq):
 
 @pytest.mark.parametrize('system', ['schuler_pendulum', 'instrument_vertical'])
 def test_zhbanov_n0_class_is_exact(system):
-    """Z§2 (EQUATIONS.md §8.3): for the base motion n1 = μ + l/2 the instrument vertical is
-    n = n1 - l exactly, whatever the turning of n1 about l.  Non-rotating sphere, |l| from 0.012
-    to 0.020, two Schuler periods, samples every 2 s.  Tolerance 1e-10 on |n_sim - n_exact|."""
+    """
+    Z§2 (EQUATIONS.md §8.3): for the base motion n1 = μ + l/2, exactly n = n1 - l.
+
+    n is the instrument vertical, whatever the turning of n1 about l.  Non-rotating sphere, |l|
+    from 0.012 to 0.020, two Schuler periods, samples every 2 s.  Tolerance 1e-10 on |n_sim -
+    n_exact|.
+    """
     n1_fn, ell = _zhbanov_n0_path(0.020, 0.012, 0.05, 5e-4)
     t = np.arange(0.0, 2 * T_SCHULER, 2.0)
     vel, acc = enu_inputs(n1_fn, t, R, h=2.0)
@@ -296,13 +317,16 @@ def test_zhbanov_n0_class_is_exact(system):
 @pytest.mark.parametrize('system', ['instrument_vertical', 'gyrohorizoncompass'])
 @pytest.mark.parametrize('trihedron', ['darboux', 'azimuth_free'])
 def test_zhbanov_schuler_circulation_mirror_image(system, trihedron):
-    """Z§5 (EQUATIONS.md §8.6): the base circulates about a point of the equator with the
-    Schuler period on the rotating Earth; the instrument vertical is the mirror image of the
-    normal in the equatorial plane, n = (ρ cos q, -ρ sin q, √(1-ρ²)) in Zhbanov's ξηζ axes.
-    ρ = 0.05, two Schuler periods, samples every 2 s, integrated at max_step 1 s and 0.5 s.
-    Tolerance 1e-10 on |n_sim - n_mirror| at 0.5 s; where the coarse run shows truncation
-    error (the Darboux trihedron turns fast where the absolute speed dips to 69 m/s), halving
-    the step divides it by 12..20.  For the gyrohorizoncompass also λ4 = lm v (Z(5.10)) to 1e-9.
+    """
+    Z§5 (EQUATIONS.md §8.6): the instrument vertical is the mirror image of the normal.
+
+    The base circulates about a point of the equator with the Schuler period on the rotating Earth;
+    the instrument vertical is the mirror image of the normal in the equatorial plane, n = (ρ cos
+    q, -ρ sin q, √(1-ρ²)) in Zhbanov's ξηζ axes.  ρ = 0.05, two Schuler periods, samples every 2 s,
+    integrated at max_step 1 s and 0.5 s.  Tolerance 1e-10 on |n_sim - n_mirror| at 0.5 s; where
+    the coarse run shows truncation error (the Darboux trihedron turns fast where the absolute
+    speed dips to 69 m/s), halving the step divides it by 12..20.  For the gyrohorizoncompass also
+    λ4 = lm v (Z(5.10)) to 1e-9.
     """
     coarse = _circulation_errors(system, trihedron, 1.0)
     fine = _circulation_errors(system, trihedron, 0.5)

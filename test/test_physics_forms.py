@@ -1,13 +1,12 @@
 """Cross-checks between forms and trihedra, the norm constraint, and parameter validation."""
 import math
 
-import numpy as np
-import pytest
-
 from gyro_platform import ParameterError, simulate, Simulator
 from gyro_platform.core import quaternion as quat
 from gyro_platform.core.earth import KinematicsError
+import numpy as np
 from paths import smooth_manoeuvre
+import pytest
 
 R = 6_371_000.0
 
@@ -25,9 +24,12 @@ PERTURBED = {
 @pytest.mark.parametrize('system', sorted(PERTURBED))
 @pytest.mark.parametrize('trihedron', ['azimuth_free', 'darboux', 'geographic'])
 def test_second_order_form_agrees_with_first_order_form(system, trihedron):
-    """C(4.10) and the independent first-order form C(1.1) + C(1.6) + C(1.7) give the same
-    platform, to 1e-9 rad, on a random manoeuvre with an initial tilt and tilt rate, at
-    max_step 0.5 s and 0.25 s."""
+    """
+    C(4.10) and the independent first-order form C(1.1) + C(1.6) + C(1.7) agree.
+
+    They give the same platform, to 1e-9 rad, on a random manoeuvre with an initial tilt and tilt
+    rate, at max_step 0.5 s and 0.25 s.
+    """
     t, vel, acc = smooth_manoeuvre(1800, 1.0, seed=7, speed=180.0, turn=0.015)
     params = {'system': system, 'reference_trihedron': trihedron, 'initial_latitude': 41.0,
               'initial_error': [2e-3, -1e-3, 0.01], 'initial_error_rate': [1e-5, 2e-5, 0.0],
@@ -44,8 +46,12 @@ def test_second_order_form_agrees_with_first_order_form(system, trihedron):
 
 @pytest.mark.parametrize('system', ['physical_pendulum', 'gyrohorizoncompass', 'general'])
 def test_reference_trihedron_changes_no_physical_output(system):
-    """The same perturbed platform integrated in the three trihedra: orientation and error
-    agree to 1e-9 rad (each differs from the others only by truncation error)."""
+    """
+    The same perturbed platform integrated in the three trihedra agrees.
+
+    Orientation and error agree to 1e-9 rad (each differs from the others only by truncation
+    error).
+    """
     t, vel, acc = smooth_manoeuvre(1800, 1.0, seed=11, speed=220.0, turn=0.01)
     params = {'system': system, 'initial_latitude': -12.0, 'max_step': 0.25,
               'initial_error': [1e-3, 2e-3, -0.02], **PERTURBED.get(system, {})}
@@ -62,13 +68,17 @@ def test_reference_trihedron_changes_no_physical_output(system):
 
 @pytest.mark.parametrize('trihedron', ['azimuth_free', 'darboux', 'geographic'])
 def test_norm_error_stays_below_1e_12_over_24_hours(trihedron):
-    """EQUATIONS.md §5 note 5: unstabilised, C(4.10)'s norm error grows like exp(√(2χ) t) in the
-    Darboux trihedron.  With the projection after each step, ||λ| - 1| ≤ 1e-12 over 24 h of an
-    aircraft-like manoeuvre (samples at 1 Hz, max_step 1 s), in every trihedron.
+    """
+    EQUATIONS.md §5 note 5: with the projection, ||λ| - 1| ≤ 1e-12 over 24 h.
+
+    Unstabilised, C(4.10)'s norm error grows like exp(√(2χ) t) in the Darboux trihedron.  With the
+    projection after each step, ||λ| - 1| ≤ 1e-12 over 24 h of an aircraft-like manoeuvre (samples
+    at 1 Hz, max_step 1 s), in every trihedron.
 
     ``norm_error`` is the drift of one RK4 step before the projection removes it: ≤ 1e-12 where
     the trihedron turns slowly; in the Darboux trihedron, which turns with the track (here up to
-    0.023 rad/s), it is RK4's truncation (r0 h)⁵-sized, ≤ 1e-9, and does not accumulate."""
+    0.023 rad/s), it is RK4's truncation (r0 h)⁵-sized, ≤ 1e-9, and does not accumulate.
+    """
     # 250 m/s keeps the absolute speed well above 0: a westward 465 m/s at the equator is
     # nearly at rest in inertial space, where the Darboux trihedron spins arbitrarily fast.
     t, vel, acc = smooth_manoeuvre(24 * 3600, 1.0, seed=5, speed=250.0, turn=0.02)
@@ -82,8 +92,12 @@ def test_norm_error_stays_below_1e_12_over_24_hours(trihedron):
 
 
 def test_unstabilised_second_order_form_drifts_in_darboux_trihedron():
-    """The finding of EQUATIONS.md §5 note 5, reproduced: without the projection the norm error
-    of C(4.10) grows in the Darboux trihedron (χ = r0²/4 > 0) far beyond the stabilised one."""
+    """
+    The finding of EQUATIONS.md §5 note 5, reproduced.
+
+    Without the projection the norm error of C(4.10) grows in the Darboux trihedron (χ = r0²/4 > 0)
+    far beyond the stabilised one.
+    """
     from gyro_platform.core import dynamics as dyn
     t, vel, acc = smooth_manoeuvre(6 * 3600, 1.0, seed=5, speed=250.0, turn=0.03)
     params = {'system': 'schuler_pendulum', 'reference_trihedron': 'darboux', 'max_step': 1.0,
@@ -151,7 +165,7 @@ def test_gyrocompass_needs_enough_angular_momentum():
     sim = Simulator({'system': 'gyrohorizoncompass', 'pendulosity': 1.0,
                      'angular_momentum': 10.0})
     sim.step(0.0, [300.0, 0, 0], [0, 0, 0])
-    with pytest.raises(ParameterError, match="angular_momentum"):
+    with pytest.raises(ParameterError, match='angular_momentum'):
         sim.step(0.1, [300.0, 0, 0], [0, 0, 0])
 
 

@@ -1,13 +1,11 @@
 """The heavy symmetric (Lagrange) top, C§5 (EQUATIONS.md §7.2, §9 row 6)."""
 import math
 
-import numpy as np
-import pytest
-from scipy.integrate import quad, solve_ivp
-from scipy.optimize import brentq
-
 from gyro_platform import Simulator
 from gyro_platform.core.equations import absolute_rate
+import numpy as np
+from scipy.integrate import quad, solve_ivp
+from scipy.optimize import brentq
 
 I1, I3, LM, G, SPIN = 1.0, 0.5, 0.4, 9.81, 3.0
 A = (I1 - I3) / I1
@@ -33,7 +31,7 @@ def run_top(max_step, duration):
 
 
 def first_integral(lam, dlam):
-    """h = Σλ'² + c(λ1² + λ2²) (C§5), rad²/s²."""
+    """Return h = Σλ'² + c(λ1² + λ2²) (C§5), rad²/s²."""
     return np.sum(dlam * dlam, 1) + C * (lam[:, 1] ** 2 + lam[:, 2] ** 2)
 
 
@@ -65,7 +63,7 @@ def nutation_period():
 
 
 def initial_state(sim):
-    """The state [Λ, Λ', ...] the simulator starts from at t = 0."""
+    """Return the state [Λ, Λ', ...] the simulator starts from at t = 0."""
     p = sim.params
     return sim.dynamics.initial_state(0.0, 0.0, 0.0, _Rest(), np.array(p['initial_error']),
                                       np.array(p['initial_error_rate']))
@@ -77,9 +75,12 @@ class _Rest:
 
 
 def test_first_integral_conserved_over_100_nutation_periods():
-    """h is constant to 1e-10 relative over 100 nutation periods (155 s), at max_step
-    0.003 s and 0.0015 s (516 and 1032 steps a period); the drift falls by more than 12 when
-    the step halves (measured: about 2⁵ until round-off, ~1e-12 here, takes over)."""
+    """
+    Check that h is constant to 1e-10 relative over 100 nutation periods (155 s).
+
+    At max_step 0.003 s and 0.0015 s (516 and 1032 steps a period); the drift falls by more than 12
+    when the step halves (measured: about 2⁵ until round-off, ~1e-12 here, takes over).
+    """
     period, _, _ = nutation_period()
     assert 1.0 < period < 5.0
     drifts = []
@@ -92,9 +93,12 @@ def test_first_integral_conserved_over_100_nutation_periods():
 
 
 def test_nutation_period_matches_elliptic_oracle():
-    """u = cos θ oscillates between the roots of the cubic with the period of
-    2∫du/√f(u): measured from the turning points of the simulated tilt, to 1e-7 relative;
-    the turning points match the roots to 1e-8."""
+    """
+    Check that u = cos θ oscillates between the roots of the cubic with the period 2∫du/√f(u).
+
+    Measured from the turning points of the simulated tilt, to 1e-7 relative; the turning points
+    match the roots to 1e-8.
+    """
     period, lo, hi = nutation_period()
     t, lam, _, _ = run_top(0.005, 12 * period)
     u = 1 - 2 * (lam[:, 1] ** 2 + lam[:, 2] ** 2)
@@ -117,11 +121,14 @@ def test_nutation_period_matches_elliptic_oracle():
 
 
 def test_motion_splits_into_two_subsystems():
-    """C§5: (λ0, λ3) and (λ1, λ2) obey two independent systems with
-    b1 = h - 2c - ½ar², b2 = h + c - ½ar², χ1 = -2c(λ0² + λ3²), χ2 = 2c(λ1² + λ2²).
-    Each is integrated on its own with DOP853 (rtol 1e-12) from the simulator's initial
-    state; the full simulation matches them to 1e-8 over 30 s at max_step 0.005 s, and the
-    difference falls by 12..20 from max_step 0.01 s (it is the simulator's truncation)."""
+    """
+    C§5: (λ0, λ3) and (λ1, λ2) obey two independent systems.
+
+    They have b1 = h - 2c - ½ar², b2 = h + c - ½ar², χ1 = -2c(λ0² + λ3²), χ2 = 2c(λ1² + λ2²).  Each
+    is integrated on its own with DOP853 (rtol 1e-12) from the simulator's initial state; the full
+    simulation matches them to 1e-8 over 30 s at max_step 0.005 s, and the difference falls by
+    12..20 from max_step 0.01 s (it is the simulator's truncation).
+    """
     errors = [_split_error(max_step) for max_step in (0.01, 0.005)]
     assert errors[1] < 1e-8
     assert 12 < errors[0] / errors[1] < 20
@@ -144,7 +151,7 @@ def _split_error(max_step):
         return [y[2], y[3], ar * y[3] - b2 * y[0] + chi2 * y[0],
                 -ar * y[2] - b2 * y[1] + chi2 * y[1]]
 
-    opts = dict(t_eval=t, method='DOP853', rtol=1e-12, atol=1e-14)
+    opts = {'t_eval': t, 'method': 'DOP853', 'rtol': 1e-12, 'atol': 1e-14}
     s1 = solve_ivp(sub1, (0, t[-1]), [y0[0], y0[3], y0[4], y0[7]], **opts)
     s2 = solve_ivp(sub2, (0, t[-1]), [y0[1], y0[2], y0[5], y0[6]], **opts)
     # The tilt nutates substantially: a real test.

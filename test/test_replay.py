@@ -1,13 +1,12 @@
 """`gyro-platform replay`: accepts rosbags-written bags, params files, clear errors."""
-import numpy as np
-import pytest
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import get_typestore, Stores
-
 from gyro_platform import simulate
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.cli import main
 from gyro_platform.replay import load_params_file, node_values, replay
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import get_typestore, Stores
 from test_bag_compat import write_rosbags_bag
 
 N = 400           # samples at 100 Hz
@@ -103,8 +102,8 @@ def test_existing_output_and_truncated_input(foreign_bag, tmp_path, capsys):
 
 def test_params_files(tmp_path, capsys):
     wild = tmp_path / 'w.yaml'
-    wild.write_text("/**:\n  ros__parameters:\n    max_step: 1\n    max_speed: 50.0\n"
-                    "    typo_param: 3\n")
+    wild.write_text('/**:\n  ros__parameters:\n    max_step: 1\n    max_speed: 50.0\n'
+                    '    typo_param: 3\n')
     values = load_params_file(wild)
     assert values['max_step'] == 1.0 and values['max_speed'] == 50.0
     assert values['system'] == 'schuler_pendulum'     # default

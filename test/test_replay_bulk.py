@@ -1,4 +1,5 @@
-"""The bulk replay (compiled, chunk at a time) writes exactly what the reference replay writes.
+"""
+The bulk replay (compiled, chunk at a time) writes exactly what the reference replay writes.
 
 An input bag with every anomaly (NaN, duplicates, steps back, a loop that resets, gaps,
 missing accelerations, fixes with and without a fix, a big-endian message the compiled
@@ -10,6 +11,9 @@ its metadata.yaml equal to the reference's; and the output CDR equal to rclpy's.
 import struct
 
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped
+from gyro_platform.bag.reader import BagReader
+from gyro_platform.bag.writer import BagWriter
+from gyro_platform.replay import node_values, replay
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
@@ -22,10 +26,6 @@ from sensor_msgs.msg import NavSatFix
 from std_msgs.msg import String
 import yaml
 
-from gyro_platform.bag.reader import BagReader
-from gyro_platform.bag.writer import BagWriter
-from gyro_platform.replay import node_values, replay
-
 N = 1200                       # velocity samples at 100 Hz
 T0 = 1_700_000_000_000_000_000
 STEP = 10_000_000
@@ -35,7 +35,7 @@ PARAMS = {'initial_error': [1e-4, -2e-4, 5e-5], 'initial_latitude': 30.0, 'frame
 
 
 def big_endian_twist(ns, x, y, z):
-    """A TwistStamped in big-endian CDR (encapsulation 00 00), frame 'be'."""
+    """Return a TwistStamped in big-endian CDR (encapsulation 00 00), frame 'be'."""
     sec, nsec = divmod(ns, 1_000_000_000)
     head = b'\x00\x00\x00\x00' + struct.pack('>iiI', sec, nsec, 3) + b'be\x00'
     head += b'\x00' * ((-(len(head) - 4)) % 8)
@@ -162,8 +162,11 @@ def reader_count(bag):
 
 
 def test_bulk_output_cdr_is_rclpys(replays):
-    """Each output message: rclpy reads it, and serialize_message gives the same bytes except
-    the header's alignment padding (uninitialised in rclpy, zero here)."""
+    """
+    Check each output message: rclpy reads it, and serialize_message gives the same bytes.
+
+    The bytes differ only in the header's alignment padding (uninitialised in rclpy, zero here).
+    """
     tmp, _, _ = replays
     pad = slice(16 + len(FRAME) + 1, 4 + ((16 + len(FRAME) + 1 - 4 + 7) & ~7))
     types = {'/platform/orientation': QuaternionStamped, '/platform/error': QuaternionStamped,

@@ -1,4 +1,5 @@
-"""The compiled gate + simulator (core/gate_compiled.py) equals SimulationPipeline exactly.
+"""
+The compiled gate + simulator (core/gate_compiled.py) equals SimulationPipeline exactly.
 
 Random event streams with every anomaly the gate knows (non-finite values, speeds and
 accelerations above the limits, also exactly at them, duplicates, small steps back, loops
@@ -7,15 +8,14 @@ polar) go message by message through the Python pipeline and in random batches t
 compiled one: identical counters, identical released samples (same stamps, in order), and
 states within 1e-12.
 """
-import numpy as np
-import pytest
-
 from gyro_platform.core import compiled
 from gyro_platform.core.gate_compiled import (ACCELERATION, CompiledPipeline, FIX, OTHER,
                                               VELOCITY)
 from gyro_platform.core.input_gate import GateLimits
 from gyro_platform.core.pipeline import SimulationPipeline
 from gyro_platform.core.simulator import Simulator
+import numpy as np
+import pytest
 
 LIMITS = GateLimits(max_speed=60.0, max_acceleration=5.0, max_gap=0.05, reset_threshold=0.5)
 TOL = 1e-12      # states: same kernel, same inputs -> expected bit-equal; 1e-12 allowed
@@ -88,7 +88,7 @@ def random_stream(rng, n=1500):
 
 
 def run_python(params, kinds, stamps, vals):
-    """SimulationPipeline message by message; output stamps as the node keeps them."""
+    """Run SimulationPipeline message by message; output stamps as the node keeps them."""
     pipe = SimulationPipeline(params, LIMITS)
     feed = {VELOCITY: pipe.velocity, ACCELERATION: pipe.acceleration}
     node_stamps = {}

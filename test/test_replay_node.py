@@ -1,17 +1,20 @@
-"""The replay equals the live node: the same bag's velocity samples published to
-``gyro_platform_node`` give the same outputs as ``gyro-platform replay``, within 1e-12."""
+"""
+The replay equals the live node.
+
+The same bag's velocity samples published to ``gyro_platform_node`` give the same outputs as
+``gyro-platform replay``, within 1e-12.
+"""
 import os
 import zlib
 
-from geometry_msgs.msg import QuaternionStamped, TwistStamped, Vector3Stamped
-import numpy as np
-import pytest
-from rclpy.qos import qos_profile_sensor_data
-
 from conftest import node_matched, wait_for
+from geometry_msgs.msg import QuaternionStamped, TwistStamped, Vector3Stamped
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import BagWriter
 from gyro_platform.replay import load_params_file, replay
+import numpy as np
+import pytest
+from rclpy.qos import qos_profile_sensor_data
 
 N = 300
 PARAMS = """gyro_platform_node:

@@ -1,7 +1,6 @@
 """gyro-platform sweep: table on stdout, a PNG of the spread, one-line errors."""
-import pytest
-
 from gyro_platform.cli import main
+import pytest
 
 
 def test_tuning_ratio_sweep_writes_plot(tmp_path, capsys):

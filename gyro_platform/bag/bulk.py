@@ -1,4 +1,5 @@
-"""Bulk reading of MCAP files for the bulk replay: a chunk at a time, decoded in compiled code.
+"""
+Bulk reading of MCAP files for the bulk replay: a chunk at a time, decoded in compiled code.
 
 :func:`record_buffers` walks a file's data section in file order and yields each chunk's
 decompressed records (zstd, lz4 or none; CRC checked as the reference reader does) and runs
@@ -12,12 +13,11 @@ from __future__ import annotations
 import struct
 from typing import Callable, Iterator
 
-import numpy as np
-
 from gyro_platform.bag import bulk_cdr
 from gyro_platform.bag.bulk_cdr import (ACCELERATION, COPY, FIX, NEEDS_PYTHON, OP_CHANNEL,
                                         OP_CHUNK, OP_MESSAGE, OP_SCHEMA, SKIP, VELOCITY)
 from gyro_platform.bag.reader import BagReadError, MAGIC
+import numpy as np
 
 _RECORD_HEAD = struct.Struct('<BQ')
 _CHUNK_FIELDS = struct.Struct('<QQQI')    # start, end, uncompressed size, crc
@@ -43,7 +43,8 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
 
 
 def record_buffers(file: str) -> Iterator[bytes]:
-    """The records of ``file``'s data section in file order, in buffers (bytes).
+    """
+    Return the records of ``file``'s data section in file order, in buffers (bytes).
 
     Each chunk gives one buffer (its decompressed records); records outside chunks come in
     buffers of about :data:`TOP_LEVEL_BATCH` bytes.  Raises :class:`BagReadError` (one line)
@@ -109,7 +110,8 @@ class Events:
 
 
 class ChunkDecoder:
-    """Buffers of records -> :class:`Events`, with the channels of one file.
+    """
+    Buffers of records -> :class:`Events`, with the channels of one file.
 
     Parameters
     ----------
@@ -122,6 +124,7 @@ class ChunkDecoder:
         the per-message decoders, for what the compiled path flags.
     file
         For error messages.
+
     """
 
     def __init__(self, kinds: dict[str, int], fallback: dict[int, Callable], file: str):

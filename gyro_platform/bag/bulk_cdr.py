@@ -1,4 +1,5 @@
-"""Compiled MCAP record scanning and CDR coding over whole chunks, for the bulk replay.
+"""
+Compiled MCAP record scanning and CDR coding over whole chunks, for the bulk replay.
 
 The per-message twins are :mod:`gyro_platform.bag.cdr` (struct-based) and rclpy; these do the
 same over a decompressed chunk at once:
@@ -19,10 +20,9 @@ from __future__ import annotations
 
 import math
 
+from gyro_platform.core import compiled
 from numba import njit
 import numpy as np
-
-from gyro_platform.core import compiled
 
 jit = njit(cache=True, error_model='numpy')
 jit_inline = njit(cache=True, error_model='numpy', inline='always')
@@ -89,7 +89,8 @@ def put_f64(b, o, x, tmp8, tmpf):
 # =========================================================================== time
 @jit
 def ns_to_seconds(ns):
-    """``ns / 10**9`` as Python computes it for ints: the double nearest to the quotient.
+    """
+    ``ns / 10**9`` as Python computes it for ints: the double nearest to the quotient.
 
     s + f with f = r / 1e9 (correctly rounded), then the exact residual of both roundings
     (TwoSum, Dekker's product) decides whether the nearest double is a neighbour.  Exact
@@ -134,7 +135,8 @@ def seconds_of(ns, count, out):
 # =========================================================================== reading
 @jit
 def scan_records(buf, start, end, op, off, length):
-    """Records of buf[start:end]: opcode, offset, body length; returns (count, stop offset).
+    """
+    Scan the records of buf[start:end]: opcode, offset, body length; return (count, stop offset).
 
     Stops early at a record that runs past ``end`` (the caller reports the corruption) or
     when the output arrays are full.
@@ -172,7 +174,8 @@ def align8(o):
 @jit
 def decode_messages(buf, op, off, length, count, chan_kind, ev_rec, ev_chan, ev_log, ev_kind,
                     ev_ns, ev_t, ev_vals, ev_status):
-    """Message records among records [0, count) -> events; returns the event count.
+    """
+    Message records among records [0, count) -> events; returns the event count.
 
     chan_kind[channel id]: SKIP (not read at all), COPY, VELOCITY, ACCELERATION, FIX.  For
     the last three ev_ns / ev_t / ev_vals get the stamp and (x, y, z) of the vector, or (lat,
@@ -276,7 +279,8 @@ def note(idx_chan, idx_log, idx_off, m, channel, log_time, offset):
 def build_chunk(buf, off, length, ev_rec, ev_chan, ev_log, n_events, chan_out, st_event,
                 st_ns, st_out, n_states, out_channels, frame, out, idx_chan, idx_log,
                 idx_off):
-    """The output chunk's records into ``out``; returns (bytes, message count).
+    """
+    Build the output chunk's records into ``out``; return (bytes, message count).
 
     Event i (input record ev_rec[i]) is copied when chan_out[ev_chan[i]] >= 0; then come the
     orientation, error and tilt messages (channels out_channels[0..2], log time = stamp) of
@@ -323,7 +327,8 @@ def build_chunk(buf, off, length, ev_rec, ev_chan, ev_log, n_events, chan_out, s
 
 @jit
 def message_indexes(idx_chan, idx_log, idx_off, count, n_channels, out, offsets):
-    """MessageIndex records (channels in order of first appearance) into ``out``.
+    """
+    Write the MessageIndex records (channels in order of first appearance) into ``out``.
 
     offsets[c] = offset of channel c's record in ``out`` (-1: no message).  Returns bytes.
     """

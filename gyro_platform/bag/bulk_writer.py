@@ -1,4 +1,5 @@
-"""A rosbag2 MCAP bag written from prebuilt chunks (the bulk replay's output).
+"""
+A rosbag2 MCAP bag written from prebuilt chunks (the bulk replay's output).
 
 The file has the layout of :class:`~gyro_platform.bag.writer.BagWriter`'s (``mcap.Writer``):
 magic, Header (profile ``ros2``), the Schema and Channel records, zstd Chunks each followed by
@@ -19,6 +20,10 @@ import threading
 from typing import Any
 import zlib
 
+from gyro_platform.bag.qos import qos_profile_dict, qos_yaml
+from gyro_platform.bag.schemas import full_definition, type_hash
+from gyro_platform.bag.writer import (bag_metadata, BagExistsError, BagWriteError,
+                                      write_metadata_yaml)
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata,
@@ -27,18 +32,14 @@ import numpy as np
 import yaml
 import zstandard
 
-from gyro_platform.bag.qos import qos_profile_dict, qos_yaml
-from gyro_platform.bag.schemas import full_definition, type_hash
-from gyro_platform.bag.writer import (bag_metadata, BagExistsError, BagWriteError,
-                                      write_metadata_yaml)
-
 MAGIC = b'\x89MCAP0\r\n'
 ZSTD_LEVEL = 3           # zstandard.compress's default, what mcap.Writer uses
 _CHUNK_HEAD = struct.Struct('<BQQQQI')   # opcode, length, start, end, uncompressed size, crc
 
 
 class BulkBagWriter:
-    """Write a rosbag2 bag from chunks built in bulk.
+    """
+    Write a rosbag2 bag from chunks built in bulk.
 
     Parameters
     ----------
@@ -51,6 +52,7 @@ class BulkBagWriter:
         As :class:`~gyro_platform.bag.writer.BagWriter`.
 
     I/O errors while writing do not raise: ``failed`` becomes True and ``error`` says why.
+
     """
 
     def __init__(self, bag_dir: str):
@@ -134,7 +136,8 @@ class BulkBagWriter:
 
     def write_chunk(self, records: np.ndarray, indexes: np.ndarray, index_offsets: np.ndarray,
                     counts: np.ndarray, start_ns: int, end_ns: int) -> None:
-        """One chunk: its uncompressed records and MessageIndex bytes (from bulk_cdr).
+        """
+        One chunk: its uncompressed records and MessageIndex bytes (from bulk_cdr).
 
         ``index_offsets[c]`` is channel c's MessageIndex offset in ``indexes`` (-1: none);
         ``counts[c]`` its message count in the chunk; start/end: log-time range (ns).
@@ -181,7 +184,7 @@ class BulkBagWriter:
 
     # -- the end ---------------------------------------------------------------------------
     def metadata(self) -> dict:
-        """The BagMetadata mapping (as ``BagWriter.metadata``)."""
+        """Return the BagMetadata mapping (as ``BagWriter.metadata``)."""
         start = self._start_ns or 0
         files = [{'path': self.file_name, 'start_ns': start,
                   'end_ns': max(self._end_ns, start), 'message_count': self.written}]

@@ -1,4 +1,5 @@
-"""Byte-exact fast CDR for the few fixed-layout messages a replay handles per sample.
+"""
+Byte-exact fast CDR for the few fixed-layout messages a replay handles per sample.
 
 ``rclpy.serialization`` costs about 6 µs to serialize and 18 µs to deserialize one small
 message; these struct-based twins cost about 1 µs.  They cover only little-endian plain CDR
@@ -35,7 +36,8 @@ def _align8(offset: int) -> int:
 
 
 def stamped_vector(data: bytes):
-    """``(stamp_ns, x, y, z)`` of the first Vector3 of a TwistStamped/AccelStamped/Vector3Stamped.
+    """
+    ``(stamp_ns, x, y, z)`` of the first Vector3 of a TwistStamped/AccelStamped/Vector3Stamped.
 
     None when ``data`` is not little-endian plain CDR.
     """

@@ -1,4 +1,5 @@
-"""QoS profiles in rosbag2's metadata form (``offered_qos_profiles``, version 9).
+"""
+QoS profiles in rosbag2's metadata form (``offered_qos_profiles``, version 9).
 
 Version 9 writes policies as strings (``keep_last``, ``reliable``...) and durations as
 ``{sec, nsec}``; "unspecified" durations (0 ns, the rclpy default) are written as infinite,
@@ -22,13 +23,15 @@ def _duration(nanoseconds: int) -> dict:
 
 
 def qos_profile_dict(qos: Any) -> dict:
-    """One QoS profile as the rosbag2 v9 mapping.
+    """
+    One QoS profile as the rosbag2 v9 mapping.
 
     Parameters
     ----------
     qos
         An ``rclpy.qos.QoSProfile``, or a dict already in this form (missing keys get the
         defaults of ``QoSProfile(depth=10)``).
+
     """
     if isinstance(qos, dict):
         out = {'history': 'keep_last', 'depth': 10, 'reliability': 'reliable',
@@ -57,5 +60,5 @@ def qos_profile_dict(qos: Any) -> dict:
 
 
 def qos_yaml(profiles: list[dict]) -> str:
-    """The channel-metadata string: a YAML list of v9 profile mappings."""
+    """Return the channel-metadata string: a YAML list of v9 profile mappings."""
     return yaml.safe_dump(profiles, default_flow_style=None, sort_keys=False)

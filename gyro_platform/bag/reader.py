@@ -1,4 +1,5 @@
-"""Read rosbag2 MCAP bags (a bag folder or a single ``.mcap``) message by message.
+"""
+Read rosbag2 MCAP bags (a bag folder or a single ``.mcap``) message by message.
 
 Streaming: one chunk is held in memory at a time, whatever the bag's length.  Messages come in
 file order, which is log-time order for bags recorded live or written by a replay.  Accepts
@@ -11,12 +12,11 @@ import os
 import struct
 from typing import Iterable, Iterator, NamedTuple
 
+from gyro_platform.bag.schemas import message_class, SchemaError
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema, Statistics
 from mcap.stream_reader import StreamReader
 import yaml
-
-from gyro_platform.bag.schemas import message_class, SchemaError
 
 MAGIC = b'\x89MCAP0\r\n'
 _FOOTER_LEN = 1 + 8 + 8 + 8 + 4    # opcode, length, summary_start, summary_offset_start, crc
@@ -32,7 +32,7 @@ class TopicInfo(NamedTuple):
     """One topic of a bag: type, message count and the offered QoS YAML (may be empty)."""
 
     name: str
-    type: str
+    type: str  # noqa: A003 -- a NamedTuple field (the ROS message type), not a shadowed builtin
     count: int
     offered_qos: str
 
@@ -50,7 +50,7 @@ class BagInfo(NamedTuple):
 
 
 def resolve_files(path: str) -> list[str]:
-    """The ``.mcap`` files of a bag folder (metadata order) or ``[path]`` for a single file."""
+    """Return a bag folder's ``.mcap`` files (metadata order) or ``[path]`` for a single file."""
     path = os.fspath(path)
     if not os.path.exists(path):
         raise BagReadError(f'no such bag: {path}')
@@ -99,12 +99,14 @@ def check_complete(file: str) -> None:
 
 
 class BagReader:
-    """Iterate the messages of a bag.
+    """
+    Iterate the messages of a bag.
 
     Parameters
     ----------
     path
         A rosbag2 bag folder (``metadata.yaml`` + ``.mcap``) or a single ``.mcap`` file.
+
     """
 
     def __init__(self, path: str):
@@ -209,7 +211,7 @@ def _iter_file(file: str, wanted: set | None):
                 channels[record.id] = None
                 continue
             if record.message_encoding != 'cdr':
-                raise BagReadError(f"{file}: topic {record.topic} has message encoding "
+                raise BagReadError(f'{file}: topic {record.topic} has message encoding '
                                    f"'{record.message_encoding}', only cdr is supported")
             channels[record.id] = (record.topic, schemas.get(record.schema_id, ''))
 

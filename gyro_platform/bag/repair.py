@@ -1,4 +1,5 @@
-"""Rebuild a readable bag from a truncated or partly corrupt recording.
+"""
+Rebuild a readable bag from a truncated or partly corrupt recording.
 
 A recorder killed with SIGKILL leaves ``<bag>_0.mcap`` without its summary and footer and no
 ``metadata.yaml`` (rosbag2 writes it at close).  :func:`repair_bag` reads every complete record
@@ -14,14 +15,13 @@ import os
 import re
 import struct
 
+from gyro_platform.bag.reader import BagReadError, check_complete
+from gyro_platform.bag.writer import bag_metadata, CHUNK_SIZE, write_metadata_yaml
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk, StreamReader
 from mcap.writer import CompressionType, Writer as McapWriter
 import yaml
-
-from gyro_platform.bag.reader import BagReadError, check_complete
-from gyro_platform.bag.writer import bag_metadata, CHUNK_SIZE, write_metadata_yaml
 
 _ERRORS = (McapError, OSError, EOFError, ValueError, struct.error, KeyError, IndexError,
            UnicodeDecodeError, MemoryError)
@@ -134,7 +134,8 @@ def _salvage(src: str, dst: str, result: FileRepair) -> None:
 
 
 def repair_file(path: str) -> FileRepair:
-    """Check one ``.mcap`` by reading all of it; rebuild it if it is truncated or damaged.
+    """
+    Check one ``.mcap`` by reading all of it; rebuild it if it is truncated or damaged.
 
     The rebuilt file takes the original name; the original is kept as ``<path>.truncated``
     (no footer) or ``<path>.corrupt`` (footer present but damaged records).
@@ -163,12 +164,14 @@ def repair_file(path: str) -> FileRepair:
 
 
 def repair_bag(path: str) -> list[FileRepair]:
-    """Repair a bag folder (every ``*.mcap``) or one ``.mcap`` file; rewrite ``metadata.yaml``.
+    """
+    Repair a bag folder (every ``*.mcap``) or one ``.mcap`` file; rewrite ``metadata.yaml``.
 
     Raises
     ------
     BagReadError
         If ``path`` does not exist or holds no ``.mcap`` file (one line).
+
     """
     path = os.fspath(path)
     if not os.path.exists(path):

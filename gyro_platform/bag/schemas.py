@@ -1,4 +1,5 @@
-"""ROS 2 message definitions and type hashes, read offline from ``<prefix>/share``.
+"""
+ROS 2 message definitions and type hashes, read offline from ``<prefix>/share``.
 
 rosbag2 stores, for every topic type, the *complete* ``ros2msg`` definition: the root ``.msg``
 text verbatim, then each dependency once, depth-first in sorted order, each preceded by a line
@@ -78,12 +79,14 @@ def _dependencies(text: str, package: str) -> list[str]:
 
 @functools.lru_cache(maxsize=None)
 def full_definition(msg_type: str) -> str:
-    """The complete ``ros2msg`` definition of ``msg_type`` as rosbag2 writes it.
+    """
+    Return the complete ``ros2msg`` definition of ``msg_type`` as rosbag2 writes it.
 
     Raises
     ------
     SchemaError
         If a ``.msg`` file of the type or one of its dependencies is missing.
+
     """
     seen: set[str] = set()
 
@@ -103,7 +106,7 @@ def full_definition(msg_type: str) -> str:
 
 @functools.lru_cache(maxsize=None)
 def type_hash(msg_type: str) -> str:
-    """The ``RIHS01_...`` type description hash of ``msg_type``, or ``''`` if not installed."""
+    """Return ``msg_type``'s ``RIHS01_...`` type description hash, or ``''`` if not installed."""
     pkg, namespace, name = split_type(msg_type)
     canonical = f'{pkg}/{namespace}/{name}'
     try:
@@ -119,7 +122,8 @@ def type_hash(msg_type: str) -> str:
 
 @functools.lru_cache(maxsize=None)
 def message_class(msg_type: str):
-    """The rclpy message class of ``msg_type`` (as ``rosidl_runtime_py.utilities.get_message``).
+    """
+    Return rclpy's message class of ``msg_type`` (as ``rosidl_runtime_py.utilities.get_message``).
 
     rosidl_runtime_py is not published as a wheel, so this is the same import done directly.
     """

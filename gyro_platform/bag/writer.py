@@ -1,4 +1,5 @@
-"""rosbag2-compatible MCAP recording: ``<bag>/metadata.yaml`` beside ``<bag>/<bag>_0.mcap``.
+"""
+rosbag2-compatible MCAP recording: ``<bag>/metadata.yaml`` beside ``<bag>/<bag>_0.mcap``.
 
 The layout is the one rosbag2_storage_mcap (Jazzy) writes, see ROS_ON_WHEELS.md §2.1: profile
 ``ros2``, ``ros2msg`` schemas with the complete definition text, ``cdr`` messages, channel
@@ -21,11 +22,10 @@ import os
 import time
 from typing import Any, BinaryIO
 
-from mcap.writer import CompressionType, Writer as McapWriter
-import yaml
-
 from gyro_platform.bag.qos import qos_profile_dict, qos_yaml
 from gyro_platform.bag.schemas import full_definition, SchemaError, type_hash  # noqa: F401
+from mcap.writer import CompressionType, Writer as McapWriter
+import yaml
 
 __all__ = ['BagExistsError', 'BagWriteError', 'BagWriter', 'qos_profile_dict', 'bag_metadata',
            'write_metadata_yaml', 'SchemaError']
@@ -44,7 +44,8 @@ class BagWriteError(OSError):
 
 def bag_metadata(bag_name: str, files: list[dict], topics: list[dict],
                  ros_distro: str = 'jazzy') -> dict:
-    """The ``rosbag2_bagfile_information`` mapping (BagMetadata version 9).
+    """
+    Return the ``rosbag2_bagfile_information`` mapping (BagMetadata version 9).
 
     Parameters
     ----------
@@ -54,6 +55,9 @@ def bag_metadata(bag_name: str, files: list[dict], topics: list[dict],
         ``{'path', 'start_ns', 'end_ns', 'message_count'}`` per storage file.
     topics
         ``{'name', 'type', 'qos': [v9 profile dicts], 'type_hash', 'message_count'}``.
+    ros_distro
+        The mapping's ``ros_distro`` entry.
+
     """
     starts = [f['start_ns'] for f in files if f['message_count']]
     ends = [f['end_ns'] for f in files if f['message_count']]
@@ -108,7 +112,8 @@ class _Topic:
 
 
 class BagWriter:
-    """Write a rosbag2 (MCAP storage) bag.
+    """
+    Write a rosbag2 (MCAP storage) bag.
 
     Parameters
     ----------
@@ -128,6 +133,7 @@ class BagWriter:
         If ``bag_dir`` exists.
     BagWriteError
         If the folder or the file cannot be created.
+
     """
 
     def __init__(self, bag_dir: str, *, flush_period_s: float = 1.0,
@@ -188,7 +194,8 @@ class BagWriter:
 
     # -- API -----------------------------------------------------------------------------
     def add_topic(self, topic: str, msg_type: str, qos: Any = None) -> None:
-        """Register ``topic`` with its type (``pkg/msg/Name``) and offered QoS.
+        """
+        Register ``topic`` with its type (``pkg/msg/Name``) and offered QoS.
 
         ``qos`` is an rclpy ``QoSProfile``, a v9 dict, a list of either (one per publisher,
         as a recorder sees them), or None (reliable, volatile, depth 10).  Adding a topic
@@ -200,6 +207,7 @@ class BagWriter:
             If the topic exists with another type.
         SchemaError
             If the type's ``.msg`` definition is not installed.
+
         """
         if topic in self._topics:
             if self._topics[topic].type != msg_type:
@@ -230,7 +238,8 @@ class BagWriter:
 
     def write(self, topic: str, msg: Any, log_time_ns: int,
               publish_time_ns: int | None = None) -> bool:
-        """Store one message; returns True if stored, False if dropped (see ``error``).
+        """
+        Store one message; returns True if stored, False if dropped (see ``error``).
 
         ``msg`` is an rclpy message or its CDR bytes; ``log_time_ns`` the receive time (ns) on
         the node's clock.  Never raises for I/O errors.
@@ -239,6 +248,7 @@ class BagWriter:
         ------
         KeyError
             If ``topic`` was not added (a programming error, not an I/O one).
+
         """
         entry = self._topics[topic]
         if self.failed or self._closed:
@@ -280,7 +290,7 @@ class BagWriter:
         return {name: t.count for name, t in self._topics.items()}
 
     def metadata(self) -> dict:
-        """The BagMetadata mapping for what has been stored so far."""
+        """Return the BagMetadata mapping for what has been stored so far."""
         start = self._start_ns or 0
         files = [{'path': self.file_name, 'start_ns': start,
                   'end_ns': max(self._end_ns, start), 'message_count': self.written}]
@@ -289,7 +299,8 @@ class BagWriter:
         return bag_metadata(self.name, files, topics)
 
     def close(self) -> None:
-        """Finish the MCAP (summary, index) and write ``metadata.yaml``; idempotent, never raises.
+        """
+        Finish the MCAP (summary, index) and write ``metadata.yaml``; idempotent, never raises.
 
         After a failure the MCAP cannot be finished; what reached the disk can be rebuilt with
         ``gyro-platform bag repair``.

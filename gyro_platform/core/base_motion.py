@@ -1,4 +1,5 @@
-"""Base motion between samples: a cubic Hermite interpolant of the ENU velocity components.
+"""
+Base motion between samples: a cubic Hermite interpolant of the ENU velocity components.
 
 On each sample interval [t_k-1, t_k] the Earth-relative velocity v(t) (east, north) is the cubic
 that matches v and v' = a at both ends.  It is 4th-order accurate in v, like the RK4 stepper it
@@ -40,7 +41,8 @@ class HermiteInterval:
 
 
 def derivative_at_last(times: Sequence[float], values: Sequence[np.ndarray]) -> np.ndarray:
-    """Derivative at times[-1] of the interpolating polynomial through all (times, values).
+    """
+    Return the derivative at times[-1] of the interpolating polynomial through all (times, values).
 
     Lagrange form: l_j'(t_n) = Π_{m≠j,n}(t_n - t_m) / Π_{m≠j}(t_j - t_m) for j ≠ n, and
     l_n'(t_n) = Σ_{m≠n} 1/(t_n - t_m).

@@ -1,4 +1,5 @@
-"""Compiled twin of the reference numpy core: one sample interval per call, scalar-expanded.
+"""
+Compiled twin of the reference numpy core: one sample interval per call, scalar-expanded.
 
 The reference is ``simulator.py`` + ``dynamics.py`` + ``equations.py`` + ``trihedra.py`` +
 ``earth.py`` + ``base_motion.py``; every function here mirrors one there, with the same operation
@@ -23,12 +24,11 @@ from __future__ import annotations
 
 import math
 
-import numba
-import numpy as np
-from numba import njit
-
 from gyro_platform.core.earth import POLAR_LIMIT_DEG
 from gyro_platform.core.trihedra import DARBOUX_MIN_SPEED
+import numba
+from numba import njit
+import numpy as np
 
 # ---- configuration vector (float64), built by make_config
 C_TRI, C_NEED_D, C_FORM, C_SPIN, C_IDEAL, C_A, C_LMK, C_LM, C_R, C_G, C_U = range(11)
@@ -81,7 +81,8 @@ NAN = math.nan
 # =========================================================================== kinematics
 @jit_inline
 def sincos_near(x, x0, s0, c0):
-    """(sin x, cos x) from s0 = sin x0, c0 = cos x0: a short series when x is near x0.
+    """
+    (sin x, cos x) from s0 = sin x0, c0 = cos x0: a short series when x is near x0.
 
     Within |x - x0| < 1e-3 the truncation is below 1e-24 and the result within 2 ulp of the
     library's; it saves the sine and cosine calls of every RK4 stage (the latitude and the
@@ -108,7 +109,8 @@ def half_angle(c, s):
 
 @jit_inline
 def frame_half_angles(cfg, chf, shf, cd, sd):
-    """Half-angle cosines and sines of the trihedron's and the ideal frame's azimuths.
+    """
+    Half-angle cosines and sines of the trihedron's and the ideal frame's azimuths.
 
     (chf, shf) are those of ψ_free, (cd, sd) the cosine and sine of the Darboux azimuth.
     Returns (ch, sh, ch_ideal, sh_ideal) (Dynamics.outputs, Dynamics.ideal_azimuth).
@@ -132,14 +134,15 @@ def frame_half_angles(cfg, chf, shf, cd, sd):
 
 @jit_inline
 def failed_kinematics(status, value):
-    """The :func:`kinematics` tuple of a failure: the status, its value, NaNs."""
+    """Return the :func:`kinematics` tuple of a failure: the status, its value, NaNs."""
     return (status, value, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN,
             NAN, NAN, NAN)
 
 
 @jit_inline
 def kinematics(cfg, ve, vn, dve, dvn, ddve, ddvn, lat, s, c, cpf, spf):
-    """Reference kinematics and tail rates at one instant (earth.absolute_motion + trihedra).
+    """
+    Compute reference kinematics and tail rates at one instant (earth.absolute_motion + trihedra).
 
     ``lat`` latitude (rad) with s, c its sine and cosine; (cpf, spf) cosine and sine of the
     azimuth-free azimuth ψ_free.  Returns (status, value, p0, q0, r0, dp0, dq0, dr0, w1, w2,
@@ -215,7 +218,7 @@ def spin(cfg, r0_d, dr0_d):
 
 @jit_inline
 def rate_z_in_instrument(l0, l1, l2, l3, x, y, z):
-    """(A v)_z: the third instrument component of a vector v given in reference axes."""
+    """Return (A v)_z: the third instrument component of a vector v given in reference axes."""
     return (2.0 * (l1 * l3 + l0 * l2) * x + 2.0 * (l2 * l3 - l0 * l1) * y
             + (l0 * l0 - l1 * l1 - l2 * l2 + l3 * l3) * z)
 
@@ -269,8 +272,11 @@ def accel_second_order(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0, dp0, dq0, dr0
 
 @jit_inline
 def rates_gyrocompass(l0, l1, l2, l3, lam4, p0, q0, r0, w1, w2, w3, lm, R, g):
-    """(λ', λ4') of the gyrohorizoncompass C(2.1)-(2.2): p ≡ 0, q = λ4/(lm R),
-    r = -M_x/λ4."""
+    """
+    Return (λ', λ4') of the gyrohorizoncompass C(2.1)-(2.2).
+
+    p ≡ 0, q = λ4/(lm R), r = -M_x/λ4.
+    """
     wg = w3 + g
     fx = ((l0 * l0 + l1 * l1 - l2 * l2 - l3 * l3) * w1 + 2.0 * (l1 * l2 + l0 * l3) * w2
           + 2.0 * (l1 * l3 - l0 * l2) * wg)
@@ -317,7 +323,8 @@ def wrap(angle):
 
 @jit
 def initial_attitude(cfg, ch, sh, chi, shi, r0, r0_d):
-    """λ and the unprojected λ' from the ideal motion and the initial error (8 floats).
+    """
+    λ and the unprojected λ' from the ideal motion and the initial error (8 floats).
 
     (ch, sh), (chi, shi): half-angle cosines and sines of the trihedron's and the ideal
     frame's azimuths; μ = about_z(ψ_ideal - ψ).
@@ -341,7 +348,7 @@ def substeps(interval, max_step):
 # =========================================================================== configuration
 @jit_inline
 def config_tuple(cfg):
-    """The configuration vector as a tuple: passed by value, so calls cost no refcounting."""
+    """Return the configuration vector as a tuple: passed by value, calls cost no refcounting."""
     return (cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5], cfg[6], cfg[7], cfg[8], cfg[9],
             cfg[10], cfg[11], cfg[12], cfg[13], cfg[14], cfg[15], cfg[16], cfg[17], cfg[18],
             cfg[19], cfg[20])
@@ -373,8 +380,11 @@ def hermite_coefficients(h, v0e, v0n, a0e, a0n, v1e, v1n, a1e, a1n):
 
 @jit_inline
 def derivative_at_last(work, count, component):
-    """base_motion.derivative_at_last over the times work[W_T, :count] and the velocity
-    component ``component`` of work[W_V] (east, north interleaved)."""
+    """
+    Return base_motion.derivative_at_last over the times work[W_T, :count].
+
+    The values are the velocity component ``component`` of work[W_V] (east, north interleaved).
+    """
     n = count - 1
     tn = work[W_T, n]
     acc = 0.0
@@ -395,7 +405,8 @@ def derivative_at_last(work, count, component):
 
 @jit_inline
 def interval_motion(cfg, mem, work, t, ve, vn, has_a, ae, an):
-    """Simulator._advance's motion: history (into work), acceleration estimate, chord.
+    """
+    Simulator._advance's motion: history (into work), acceleration estimate, chord.
 
     Returns (t_prev, count of the new history, ae, an, Hermite coefficients).
     """
@@ -436,8 +447,11 @@ def commit_history(mem, work, count, ae, an):
 # =========================================================================== the track
 @jit_inline
 def make_anchor(cfg, psi, lat):
-    """(ψ0, sin ψ0, cos ψ0, φ0, sin φ0, cos φ0, cos ψ0/2, sin ψ0/2) at an interval's
-    start."""
+    """
+    Return the anchor at an interval's start.
+
+    (ψ0, sin ψ0, cos ψ0, φ0, sin φ0, cos φ0, cos ψ0/2, sin ψ0/2).
+    """
     chf, shf = 1.0, 0.0
     if cfg[C_TRI] == 0.0 or (cfg[C_IDEAL] == 0.0 and cfg[C_TRI] != 3.0):
         chf, shf = math.cos(0.5 * psi), math.sin(0.5 * psi)
@@ -450,8 +464,12 @@ ANCHOR_REACH = 5e-4  # rad: stages stay well within sincos_near's 1e-3 series ra
 
 @jit_inline
 def anchor_for(cfg, mem, psi, lat):
-    """The anchor kept in ``mem`` while ψ_free and φ stay within ANCHOR_REACH of it, else a
-    new one: the sines and cosines of an anchor are library calls, four per new anchor."""
+    """
+    Return the anchor kept in ``mem``, or a new one.
+
+    The kept anchor serves while ψ_free and φ stay within ANCHOR_REACH of it: the sines and cosines
+    of an anchor are library calls, four per new anchor.
+    """
     a = M_ANCHOR
     if (mem[M_ANCHOR_VALID] != 0.0 and abs(psi - mem[a]) < ANCHOR_REACH
             and abs(lat - mem[a + 3]) < ANCHOR_REACH):
@@ -476,7 +494,7 @@ def keep_caches(mem, anchor, kin):
 
 @jit_inline
 def kept_kinematics(mem):
-    """The :func:`kinematics` tuple stored by :func:`keep_caches`."""
+    """Return the :func:`kinematics` tuple stored by :func:`keep_caches`."""
     k = M_KIN
     return (OK, 0.0, mem[k], mem[k + 1], mem[k + 2], mem[k + 3], mem[k + 4], mem[k + 5],
             mem[k + 6], mem[k + 7], mem[k + 8], mem[k + 9], mem[k + 10], mem[k + 11],
@@ -485,8 +503,11 @@ def kept_kinematics(mem):
 
 @jit_inline
 def jerk_dependent(cfg):
-    """Whether the kinematics depend on v'' (Darboux r0', or the Darboux spin law's r'):
-    then they jump at a sample, where the Hermite pieces meet with different v''."""
+    """
+    Return whether the kinematics depend on v'' (Darboux r0', or the Darboux spin law's r').
+
+    Then they jump at a sample, where the Hermite pieces meet with different v''.
+    """
     return cfg[C_TRI] == 1.0 or cfg[C_SPIN] == 1.0
 
 
@@ -504,8 +525,11 @@ def kinematics_at(cfg, hc, tau, psi_free, lat, anchor):
 
 @jit_inline
 def attitude_kinematics(kin):
-    """The fields of a :func:`kinematics` tuple the attitude needs: (p0, q0, r0, p0', q0',
-    r0', w1, w2, w3, cos ψ_d, sin ψ_d, r0_d, r0_d')."""
+    """
+    Return the fields of a :func:`kinematics` tuple the attitude needs.
+
+    They are (p0, q0, r0, p0', q0', r0', w1, w2, w3, cos ψ_d, sin ψ_d, r0_d, r0_d').
+    """
     return (kin[2], kin[3], kin[4], kin[5], kin[6], kin[7], kin[8], kin[9], kin[10], kin[11],
             kin[12], kin[13], kin[14])
 
@@ -515,7 +539,8 @@ NO_KIN = (NAN,) * 13
 
 @jit
 def track_step(cfg, hc, tau, h, tau_end, tail, anchor):
-    """One RK4 step of the tail (ψ_free, φ, L) and the kinematics at its stages.
+    """
+    One RK4 step of the tail (ψ_free, φ, L) and the kinematics at its stages.
 
     The tail does not depend on the attitude, so its stages (and the kinematics there) are
     computed first: the same numbers as the reference's joint RK4 step.  Returns (status,
@@ -555,8 +580,11 @@ def track_step(cfg, hc, tau, h, tau_end, tail, anchor):
 # =========================================================================== the attitude
 @jit_inline
 def attitude_rates(cfg, z, k):
-    """(λ', Λ'') of C(4.10), or (λ', λ4', 0, 0, 0) of the gyrohorizoncompass; z = (λ, Λ' or
-    λ4), k = :func:`attitude_kinematics` at the stage."""
+    """
+    Return (λ', Λ'') of C(4.10), or (λ', λ4', 0, 0, 0) of the gyrohorizoncompass.
+
+    z = (λ, Λ' or λ4), k = :func:`attitude_kinematics` at the stage.
+    """
     if cfg[C_FORM] == FORM_GYROCOMPASS:
         a0, a1, a2, a3, a4 = rates_gyrocompass(z[0], z[1], z[2], z[3], z[4], k[0], k[1], k[2],
                                                k[6], k[7], k[8], cfg[C_LM], cfg[C_R], cfg[C_G])
@@ -570,15 +598,18 @@ def attitude_rates(cfg, z, k):
 
 @jit_inline
 def axpy8(z, f, k):
-    """z + f k for 8-tuples."""
+    """Return z + f k for 8-tuples."""
     return (z[0] + f * k[0], z[1] + f * k[1], z[2] + f * k[2], z[3] + f * k[3],
             z[4] + f * k[4], z[5] + f * k[5], z[6] + f * k[6], z[7] + f * k[7])
 
 
 @jit_inline
 def attitude_step(cfg, z, h, kins):
-    """One RK4 step of the attitude z (8-tuple) with the track's kinematics, then the
-    renormalisation and (C(4.10)) the λ' projection.  Returns (z, ||λ| - 1| before)."""
+    """
+    Take one RK4 step of the attitude z (8-tuple) with the track's kinematics.
+
+    Then the renormalisation and (C(4.10)) the λ' projection.  Returns (z, ||λ| - 1| before).
+    """
     k1 = attitude_rates(cfg, z, kins[0])
     k2 = attitude_rates(cfg, axpy8(z, 0.5 * h, k1), kins[1])
     k3 = attitude_rates(cfg, axpy8(z, 0.5 * h, k2), kins[2])
@@ -588,8 +619,12 @@ def attitude_step(cfg, z, h, kins):
 
 @jit_inline
 def combine_and_project(cfg, z, h, k1, k2, k3, k4, k):
-    """z + h/6 (k1 + 2 k2 + 2 k3 + k4), λ renormalised, λ' projected with the kinematics k
-    at the step's end (C(4.10) only).  Returns (z, ||λ| - 1| before)."""
+    """
+    Combine the RK4 stages: z + h/6 (k1 + 2 k2 + 2 k3 + k4), λ renormalised, λ' projected.
+
+    λ' is projected with the kinematics k at the step's end (C(4.10) only).  Returns (z, ||λ| - 1|
+    before).
+    """
     g = h / 6.0
     y = (z[0] + g * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
          z[1] + g * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
@@ -611,8 +646,10 @@ def combine_and_project(cfg, z, h, k1, k2, k3, k4, k):
 
 @jit  # not inlined: one compiled copy shared by every caller (compile time)
 def joint_step(cfg, hc, tau, h, tau_end, tail, anchor, z, kin):
-    """:func:`track_step` then :func:`attitude_step`, interleaved stage by stage: the same
-    numbers, but the two dependency chains overlap in the CPU.
+    """
+    Run :func:`track_step` then :func:`attitude_step`, interleaved stage by stage.
+
+    The same numbers, but the two dependency chains overlap in the CPU.
 
     ``kin`` is the :func:`kinematics` at (tau, tail): the previous step's end, which the
     reference recomputes.  Returns (status, value, new tail, new z, ||λ| - 1|, the
@@ -649,7 +686,8 @@ def joint_step(cfg, hc, tau, h, tau_end, tail, anchor, z, kin):
 
 @jit
 def initial_state(cfg, hc, lat):
-    """Dynamics.initial_state at the start of the first interval.
+    """
+    Dynamics.initial_state at the start of the first interval.
 
     Returns (status, value, attitude z).
     """
@@ -664,8 +702,12 @@ def initial_state(cfg, hc, lat):
 
 @jit
 def initial_attitude_state(cfg, k):
-    """λ and the projected λ' (or λ4) from the ideal motion, the initial error and the
-    kinematics k (:func:`attitude_kinematics`) at the first interval's start (ψ_free = 0)."""
+    """
+    Return the initial attitude state at the first interval's start (ψ_free = 0).
+
+    That is λ and the projected λ' (or λ4) from the ideal motion, the initial error and the
+    kinematics k (:func:`attitude_kinematics`).
+    """
     p0, q0, r0, r0_d, dr0_d = k[0], k[1], k[2], k[11], k[12]
     ch, sh, chi, shi = frame_half_angles(cfg, 1.0, 0.0, k[9], k[10])
     l0, l1, l2, l3, d0, d1, d2, d3 = initial_attitude(cfg, ch, sh, chi, shi, r0, r0_d)
@@ -686,7 +728,8 @@ def initial_attitude_state(cfg, k):
 # =========================================================================== outputs
 @jit_inline
 def outputs(l0, l1, l2, l3, c, s, ci, si):
-    """Dynamics.outputs + quaternion.tilt_angle + quaternion.swing_twist.
+    """
+    Dynamics.outputs + quaternion.tilt_angle + quaternion.swing_twist.
 
     (c, s), (ci, si): cosine and sine of half the azimuths of the trihedron and of the ideal
     frame.  Returns (orientation (4), error (4), tilt, error angles (3)).
@@ -753,7 +796,8 @@ def first_attitude(cfg, k):
 # =========================================================================== one sample
 @jit_inline
 def step_sample(cfg, mem, y, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix, out, work):
-    """Simulator.step for validated input (cfg: :func:`config_tuple`); fills ``out``.
+    """
+    Simulator.step for validated input (cfg: :func:`config_tuple`); fills ``out``.
 
     ``mem``/``y`` are committed only when the interval and its outputs succeed.  Returns a
     status code; the offending value is left in mem[M_ERRVAL].
@@ -835,7 +879,8 @@ def sample_step(cfg, mem, y, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix
 @jit
 def run_samples(cfg, mem, y, t, vel, acc, has_acc, pos, has_pos, count, orientation, error,
                 tilt, angles, lat, lon, norm_error):
-    """:func:`step_sample` over samples [0, count) into the result arrays.
+    """
+    :func:`step_sample` over samples [0, count) into the result arrays.
 
     vel, acc (N, 3) ENU (acc ignored unless has_acc), pos (N, 2) degrees (rows of NaN: no
     fix; ignored unless has_pos).  Each sample first gets the input checks of
@@ -867,8 +912,11 @@ def run_samples(cfg, mem, y, t, vel, acc, has_acc, pos, has_pos, count, orientat
 
 @jit_inline
 def sample_is_valid(t, vel, acc, has_acc, pos, fix, i, t_last):
-    """Simulator.step's input checks on sample i (t_last: the previous time, NaN at first):
-    finite t, v (and a), t increasing, a fix finite within the polar limit."""
+    """
+    Apply Simulator.step's input checks to sample i (t_last: the previous time, NaN at first).
+
+    Finite t, v (and a), t increasing, a fix finite within the polar limit.
+    """
     ok = math.isfinite(t[i]) and not t[i] <= t_last
     for j in range(3):
         ok = ok and math.isfinite(vel[i, j])
@@ -888,7 +936,8 @@ jit_parallel = njit(cache=True, error_model='numpy', parallel=True, fastmath=FM)
 
 @jit
 def track_block(cfg, mem, tail, t, vel, acc, has_acc, i0, count, kin, info, init_kin):
-    """The shared base motion of an ensemble over samples i0.. (at most ``count`` of them).
+    """
+    Compute the shared base motion of an ensemble over samples i0.. (at most ``count`` of them).
 
     Advances the tail (ψ_free, φ, L) = tail[0:3] and the sample history in ``mem`` exactly as
     :func:`step_sample` does, and stores the kinematics of every RK4 stage in kin (steps,
@@ -962,13 +1011,13 @@ def track_block(cfg, mem, tail, t, vel, acc, has_acc, i0, count, kin, info, init
 
 @jit_inline
 def info_latlon(info, s, tail):
-    """The sample's position in degrees (latitude, wrapped longitude)."""
+    """Return the sample's position in degrees (latitude, wrapped longitude)."""
     info[s, I_LAT], info[s, I_LON] = degrees_lat_lon(tail[1], tail[2])
 
 
 @jit_inline
 def kin_rows(kin, r):
-    """The five stage kinematics of step r as a tuple of 13-tuples."""
+    """Return the five stage kinematics of step r as a tuple of 13-tuples."""
     return (kin_row(kin, r, 0), kin_row(kin, r, 1), kin_row(kin, r, 2), kin_row(kin, r, 3),
             kin_row(kin, r, 4))
 
@@ -991,8 +1040,10 @@ MEMBER_CHUNK = 64
 @jit_parallel
 def members_block(cfgs, cfg_t, z, status, fail, kin, info, init_kin, o0, count, keep, m_count,
                   ori, err, tilt, ang, best, final):
-    """Advance every member's attitude over ``count`` samples of a track block, from
-    sample o0 on (prange over the chunks of members; see :func:`advance_chunk`).
+    """
+    Advance every member's attitude over ``count`` samples of a track block.
+
+    From sample o0 on (prange over the chunks of members; see :func:`advance_chunk`).
 
     Members are padded to whole chunks: cfgs (C * MEMBER_CHUNK, CFG_SIZE), cfg_t (C, CFG_SIZE,
     MEMBER_CHUNK) its chunked transpose, z (C, 8, MEMBER_CHUNK), best (C, 3, MEMBER_CHUNK),
@@ -1028,9 +1079,12 @@ def set_member_state(z, k, y):
 
 @jit_inline
 def member_config(cf, form, cfg_t, k):
-    """The configuration tuple of member k of a chunk: the shared codes of cf with ``form``
-    (a constant at the call, so the branches on it fold away and the member loop is
-    straight-line) and k's numbers from cfg_t (CFG_SIZE, MEMBER_CHUNK)."""
+    """
+    Return the configuration tuple of member k of a chunk.
+
+    The shared codes of cf with ``form`` (a constant at the call, so the branches on it fold away
+    and the member loop is straight-line) and k's numbers from cfg_t (CFG_SIZE, MEMBER_CHUNK).
+    """
     return (cf[0], cf[1], form, cf[3], cf[4], cfg_t[5, k], cfg_t[6, k], cfg_t[7, k],
             cfg_t[8, k], cfg_t[9, k], cfg_t[10, k], cfg_t[11, k], cfg_t[12, k], cfg_t[13, k],
             cfg_t[14, k], cfg_t[15, k], cfg_t[16, k], cfg_t[17, k], cfg_t[18, k],
@@ -1056,8 +1110,11 @@ def advance_steps(cf, cfg_t, z, best, h, kins):
 
 @jit
 def track_max_tilt(z, best, i):
-    """best[0] := max tan²(tilt/2) (tilt of λ: the instrument z from the reference z, which
-    is up), best[1] := its sample index i."""
+    """
+    Set best[0] := max tan²(tilt/2) and best[1] := its sample index i.
+
+    The tilt is that of λ: the instrument z from the reference z, which is up.
+    """
     for k in range(MEMBER_CHUNK):
         ratio = (z[1, k] * z[1, k] + z[2, k] * z[2, k]) / (z[0, k] * z[0, k] + z[3, k] * z[3, k])
         higher = ratio > best[0, k]
@@ -1068,7 +1125,8 @@ def track_max_tilt(z, best, i):
 @jit
 def advance_chunk(c, cfgs, cfg_t, z, status, fail, kin, info, init_kin, o0, count, keep,
                   m_count, ori, err, tilt, ang, best, final):
-    """Chunk c's members over a track block: the attitude RK4 steps on the shared kinematics.
+    """
+    Chunk c's members over a track block: the attitude RK4 steps on the shared kinematics.
 
     keep: 2 = all outputs into ori/err (M, N, 4), tilt (M, N), ang (M, N, 3) at sample
     o0 + s; 1 = tilt only; 0 = none.  best (3, MEMBER_CHUNK): largest tan²(tilt/2), its
@@ -1122,7 +1180,7 @@ def advance_chunk(c, cfgs, cfg_t, z, status, fail, kin, info, init_kin, o0, coun
 
 # =========================================================================== Python side
 def make_config(dynamics, params: dict) -> np.ndarray:
-    """The float64 configuration vector of a reference :class:`Dynamics` and its parameters."""
+    """Return the float64 configuration vector of a reference :class:`Dynamics` and its params."""
     from gyro_platform.core.dynamics import GyrocompassDynamics, SecondOrderDynamics
     if not isinstance(dynamics, (SecondOrderDynamics, GyrocompassDynamics)):
         raise ValueError('the compiled backend integrates the second-order form (and the '
@@ -1145,7 +1203,7 @@ def make_config(dynamics, params: dict) -> np.ndarray:
 
 
 def new_memory(params: dict) -> np.ndarray:
-    """A fresh ``mem`` vector: no samples yet, the initial position from ``params``."""
+    """Return a fresh ``mem`` vector: no samples yet, the initial position from ``params``."""
     mem = np.zeros(MEM_SIZE)
     mem[M_LAT0] = math.radians(params['initial_latitude'])
     mem[M_LON0] = math.radians(params['initial_longitude'])
@@ -1153,7 +1211,7 @@ def new_memory(params: dict) -> np.ndarray:
 
 
 def status_error(status: int, value: float, cfg: np.ndarray) -> Exception:
-    """The reference path's exception for a kernel status (same class, same message)."""
+    """Return the reference path's exception for a kernel status (same class, same message)."""
     from gyro_platform.core.earth import KinematicsError
     from gyro_platform.core.parameters import ParameterError
     if status == ERR_POLE:  # earth.absolute_motion
@@ -1172,7 +1230,8 @@ def status_error(status: int, value: float, cfg: np.ndarray) -> Exception:
 
 
 def warm() -> None:
-    """Compile (or load from the cache) every kernel the node, the CLI and the tests use.
+    """
+    Compile (or load from the cache) every kernel the node, the CLI and the tests use.
 
     Run once after installing (``python -c 'from gyro_platform.core.compiled import warm;
     warm()'``) so that later processes compile nothing.

@@ -1,4 +1,5 @@
-"""State vectors and right-hand sides of the three forms the simulator integrates.
+"""
+State vectors and right-hand sides of the three forms the simulator integrates.
 
 Every state ends with the same three entries: ψ_free (azimuth of the azimuth-free trihedron from
 east, rad), φ (latitude, rad) and L (longitude, rad), integrated together with the attitude.
@@ -14,8 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from gyro_platform.core import quaternion as quat
 from gyro_platform.core.earth import absolute_motion, Earth, position_rates
 from gyro_platform.core.equations import (
@@ -24,6 +23,7 @@ from gyro_platform.core.equations import (
 from gyro_platform.core.parameters import ParameterError
 from gyro_platform.core.systems import SystemModel
 from gyro_platform.core.trihedra import FIXED, Kinematics, reference_kinematics
+import numpy as np
 
 
 class SampleMotion:
@@ -50,7 +50,7 @@ class Dynamics:
         self.g = earth.gravity
 
     def kinematics(self, t: float, y: np.ndarray, motion) -> tuple[Kinematics, np.ndarray]:
-        """Reference kinematics at time t for state y, and the Earth-relative (v_e, v_n)."""
+        """Return reference kinematics at time t for state y, and the Earth-relative (v_e, v_n)."""
         v, dv, ddv = motion.evaluate(t)
         if self.trihedron == 'fixed':
             return FIXED, v
@@ -86,7 +86,8 @@ class Dynamics:
 
     def initial_attitude(self, y: np.ndarray, kin: Kinematics, error: np.ndarray,
                          error_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """λ and the unprojected λ' from the ideal motion and the initial error.
+        """
+        λ and the unprojected λ' from the ideal motion and the initial error.
 
         λ = μ∘ε with μ the ideal frame relative to the reference and ε = exp(φ/2) the initial
         error; λ' = ½ μ∘(u_ideal + δ)∘ε with δ the error rate in ideal axes.
@@ -130,7 +131,7 @@ class SecondOrderDynamics(Dynamics):
         return y
 
     def rhs(self, t: float, y: np.ndarray, motion) -> np.ndarray:
-        """y' for C(4.10)."""
+        """Return y' for C(4.10)."""
         kin, v = self.kinematics(t, y, motion)
         r, dr = self.spin(kin)
         s = self.system
@@ -161,7 +162,7 @@ class FirstOrderDynamics(Dynamics):
         return y
 
     def rhs(self, t: float, y: np.ndarray, motion) -> np.ndarray:
-        """y' for the first-order form."""
+        """Return y' for the first-order form."""
         kin, v = self.kinematics(t, y, motion)
         s = self.system
         dlam, dp, dq = first_order_rates(y[:4], y[4], y[5], kin, s.a, s.k, s.lm, self.g,
@@ -179,7 +180,8 @@ class GyrocompassDynamics(Dynamics):
     size = 8
 
     def initial_state(self, t: float, lat: float, lon: float, motion, error, error_rate):
-        """λ from the ideal (Darboux) frame and the error; λ4 = lm R q, q the rate about y.
+        """
+        λ from the ideal (Darboux) frame and the error; λ4 = lm R q, q the rate about y.
 
         Unperturbed: λ4 = lm v (Z(5.10)).  p ≡ 0 and r follows from the state, so only the
         y part of ``initial_error_rate`` acts.
@@ -199,7 +201,7 @@ class GyrocompassDynamics(Dynamics):
         return y
 
     def rhs(self, t: float, y: np.ndarray, motion) -> np.ndarray:
-        """y' for the gyrohorizoncompass."""
+        """Return y' for the gyrohorizoncompass."""
         kin, v = self.kinematics(t, y, motion)
         dlam, dlam4, _, _ = gyrocompass_rates(y[:4], y[4], kin, self.system.lm,
                                               self.earth.radius, self.g)
@@ -211,7 +213,7 @@ class GyrocompassDynamics(Dynamics):
 
 
 def make_dynamics(system: SystemModel, earth: Earth, trihedron: str, form: str) -> Dynamics:
-    """The dynamics object for a system; ``form`` is 'second_order' or 'first_order'."""
+    """Return the dynamics object for a system; ``form`` is 'second_order' or 'first_order'."""
     if system.spin_law == 'gyrocompass':
         return GyrocompassDynamics(system, earth, trihedron)
     if form == 'first_order':

@@ -1,8 +1,9 @@
-"""Earth model and the pivot's absolute motion, from Earth-relative ENU velocity.
+"""
+Earth model and the pivot's absolute motion, from Earth-relative ENU velocity.
 
-The Earth is a sphere of radius R with central gravity g and rotation rate U (EQUATIONS.md §0, §6).
-The pivot moves on that sphere: the up component of the input velocity is ignored.  All vectors here
-are in ENU components at the pivot (REP 103: x east, y north, z up).
+The Earth is a sphere of radius R with central gravity g and rotation rate U (EQUATIONS.md §0,
+§6).  The pivot moves on that sphere: the up component of the input velocity is ignored.  All
+vectors here are in ENU components at the pivot (REP 103: x east, y north, z up).
 
 Symbols: φ latitude, L longitude, (v_e, v_n) Earth-relative velocity, V the absolute velocity,
 W the absolute acceleration, (p0g, q0g, r0g) the absolute rate of the geographic trihedron.
@@ -41,7 +42,8 @@ class Earth:
 
 @dataclass
 class AbsoluteMotion:
-    """The pivot's absolute motion at one instant, ENU components.
+    """
+    The pivot's absolute motion at one instant, ENU components.
 
     ``V`` = (Ve, Vn) horizontal absolute velocity (m/s; its up component is 0 on the sphere);
     ``dV``, ``ddV`` the first and second time derivatives of those *components* (m/s², m/s³);
@@ -64,14 +66,22 @@ class AbsoluteMotion:
 
 def absolute_motion(earth: Earth, lat: float, ve: float, vn: float, dve: float, dvn: float,
                     ddve: float, ddvn: float) -> AbsoluteMotion:
-    """Absolute velocity and acceleration of the pivot (EQUATIONS.md §6, transport theorem).
+    """
+    Absolute velocity and acceleration of the pivot (EQUATIONS.md §6, transport theorem).
 
     Parameters
     ----------
-    lat : latitude φ, rad.
-    ve, vn : Earth-relative velocity, ENU components, m/s.
-    dve, dvn : time derivatives of those components, m/s².
-    ddve, ddvn : their second derivatives, m/s³ (only the Darboux trihedron needs them).
+    earth
+        The sphere: radius R and rotation rate U.
+    lat
+        Latitude φ, rad.
+    ve, vn
+        Earth-relative velocity, ENU components, m/s.
+    dve, dvn
+        Time derivatives of those components, m/s².
+    ddve, ddvn
+        Their second derivatives, m/s³ (only the Darboux trihedron needs them).
+
     """
     R, U = earth.radius, earth.rate
     if abs(lat) > math.radians(POLAR_LIMIT_DEG):

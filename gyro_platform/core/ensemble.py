@@ -1,4 +1,5 @@
-"""Ensembles: M platforms over the same base motion, with per-member initial errors or bodies.
+"""
+Ensembles: M platforms over the same base motion, with per-member initial errors or bodies.
 
 The base motion, the pivot's track and the reference kinematics at every RK4 stage do not depend
 on the platform's attitude, so they are computed once per block of samples and shared by all
@@ -10,14 +11,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from gyro_platform.core import compiled
 from gyro_platform.core.dynamics import make_dynamics
 from gyro_platform.core.earth import Earth
 from gyro_platform.core.parameters import ParameterError, validate_params
 from gyro_platform.core.simulator import _checked_sample, _first_bad_sample
 from gyro_platform.core.systems import build_system
+import numpy as np
 
 KEEP = ('all', 'tilt', 'summary')
 # Parameters that shape the shared track: members that differ in one get a track of their own.
@@ -32,7 +32,8 @@ BLOCK_STEPS = 4096  # RK4 steps of kinematics kept at a time (4096 x 5 x 13 x 8 
 
 @dataclass
 class EnsembleResult:
-    """Outputs of :func:`simulate_ensemble` for M members at N sample times.
+    """
+    Outputs of :func:`simulate_ensemble` for M members at N sample times.
 
     Always: ``t`` (N,) s; ``latitude``, ``longitude`` (N,) deg of the shared track (members
     with their own track parameters: those of member 0); ``max_tilt`` (M,) rad and
@@ -61,7 +62,8 @@ class EnsembleResult:
 def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=None, *,
                       initial_error=None, initial_error_rate=None,
                       overrides: dict | None = None, keep: str = 'summary') -> EnsembleResult:
-    """Simulate M platforms over one sampled base motion (compiled, parallel over members).
+    """
+    Simulate M platforms over one sampled base motion (compiled, parallel over members).
 
     Parameters
     ----------
@@ -85,6 +87,7 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
         For a bad parameter of any member (the message names the member).
     ValueError
         For inconsistent shapes or bad samples (the reference path's message).
+
     """
     if keep not in KEEP:
         raise ValueError(f"keep must be one of {', '.join(map(repr, KEEP))}, got {keep!r}")
@@ -127,7 +130,7 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
 
 
 def _member_parameters(params, initial_error, initial_error_rate, overrides) -> list[dict]:
-    """Validated parameter dicts, one per member."""
+    """Return validated parameter dicts, one per member."""
     base = validate_params(params)
     columns: dict[str, np.ndarray] = {}
     for name, value in (overrides or {}).items():
@@ -161,7 +164,7 @@ def _member_parameters(params, initial_error, initial_error_rate, overrides) -> 
 
 
 def _config(p: dict, member: int) -> np.ndarray:
-    """The compiled configuration vector of one member's parameters."""
+    """Return the compiled configuration vector of one member's parameters."""
     earth = Earth(p['earth_radius'], p['gravity'], p['earth_rate'])
     try:
         system = build_system(p, earth)

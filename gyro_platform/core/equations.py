@@ -1,4 +1,5 @@
-"""Equations of motion in Rodrigues-Hamilton parameters (reference numpy implementation).
+"""
+Equations of motion in Rodrigues-Hamilton parameters (reference numpy implementation).
 
 Production form, C(4.10)-(4.11):  Λ'' + A(t) Λ' + B(t) Λ = χ Λ, with χ from C(4.6).
 Cross-check, first-order form:   C(1.1) p' - a r q = M_x/k, q' + a r p = M_y/k, with the
@@ -10,10 +11,9 @@ The compiled twin of these functions is ``gyro_platform.core.compiled``.
 """
 from __future__ import annotations
 
-import numpy as np
-
 from gyro_platform.core import quaternion as quat
 from gyro_platform.core.trihedra import Kinematics
+import numpy as np
 
 _EYE4 = np.eye(4)
 
@@ -32,7 +32,8 @@ def chi(lam: np.ndarray, dlam: np.ndarray, kin: Kinematics, lm_k: float, g: floa
 
 def second_order_acceleration(lam: np.ndarray, dlam: np.ndarray, kin: Kinematics, a: float,
                               lm_k: float, g: float, r: float, dr: float) -> np.ndarray:
-    """Λ'' from C(4.10): Λ'' = -A Λ' - B Λ + χ Λ.
+    """
+    Λ'' from C(4.10): Λ'' = -A Λ' - B Λ + χ Λ.
 
     A(t) = M_ω - a r E3,
     B(t) = ½{M_ω' + E3[(lm/k)(M_w + M_g) - a r M_ω - r' E] + [(lm/k)(w3 + g) - a r²] E}.
@@ -50,7 +51,7 @@ def second_order_acceleration(lam: np.ndarray, dlam: np.ndarray, kin: Kinematics
 
 
 def specific_force(lam: np.ndarray, kin: Kinematics, g: float) -> np.ndarray:
-    """f = A (w1, w2, w3 + g): the specific force w - g in instrument axes (m/s²), C(1.7)."""
+    """Return f = A (w1, w2, w3 + g): specific force w - g in instrument axes (m/s²), C(1.7)."""
     return quat.direction_cosines(lam) @ np.array([kin.w1, kin.w2, kin.w3 + g])
 
 
@@ -61,7 +62,7 @@ def moments(lam: np.ndarray, kin: Kinematics, lm: float, g: float) -> tuple[floa
 
 
 def reference_rate_in_instrument(lam: np.ndarray, kin: Kinematics) -> np.ndarray:
-    """A ω0: the reference trihedron's absolute rate in instrument axes (rad/s)."""
+    """Return A ω0: the reference trihedron's absolute rate in instrument axes (rad/s)."""
     return quat.direction_cosines(lam) @ np.array([kin.p0, kin.q0, kin.r0])
 
 
@@ -78,7 +79,8 @@ def absolute_rate(lam: np.ndarray, dlam: np.ndarray, kin: Kinematics) -> np.ndar
 
 
 def project_rate(lam: np.ndarray, dlam: np.ndarray, kin: Kinematics, r: float) -> np.ndarray:
-    """Put λ' back on the constraints: λ·λ' = 0 (C(3.12)') and C(3.11) with the given r.
+    """
+    Put λ' back on the constraints: λ·λ' = 0 (C(3.12)') and C(3.11) with the given r.
 
     λ' = ½ λ∘u with u the relative rate in instrument axes; the projection drops u's scalar part
     and sets u_z = r - (A ω0)_z.  λ must already be unit.
@@ -99,7 +101,8 @@ def first_order_rates(lam: np.ndarray, p: float, q: float, kin: Kinematics, a: f
 
 def gyrocompass_rates(lam: np.ndarray, lam4: float, kin: Kinematics, lm: float, R: float,
                       g: float) -> tuple[np.ndarray, float, float, float]:
-    """(λ', λ4', q, r) of the spatial gyrohorizoncompass, C(2.1)-(2.2) with C(1.6), C(1.7).
+    """
+    (λ', λ4', q, r) of the spatial gyrohorizoncompass, C(2.1)-(2.2) with C(1.6), C(1.7).
 
     λ4 = 2H cos ε (kg·m²/s); p ≡ 0, q = λ4/(lm R), r = -M_x/λ4, λ4' = M_y.  In the Darboux
     trihedron this is C(2.5)-(2.7).

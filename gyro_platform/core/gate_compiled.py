@@ -1,4 +1,5 @@
-"""Compiled twin of :class:`~gyro_platform.core.pipeline.SimulationPipeline`, over event arrays.
+"""
+Compiled twin of :class:`~gyro_platform.core.pipeline.SimulationPipeline`, over event arrays.
 
 :class:`InputGate`'s policy (``input_gate.py``) and the pipeline's simulator step
 (:func:`gyro_platform.core.compiled.step_sample`, the kernel ``Simulator.step`` calls) in one
@@ -28,13 +29,12 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-import numpy as np
-
 from gyro_platform.core import compiled
 from gyro_platform.core.compiled import sample_step
-from gyro_platform.core.input_gate import _ACCEL_BUFFER, COUNTER_KEYS, GateLimits
 from gyro_platform.core.earth import POLAR_LIMIT_DEG
+from gyro_platform.core.input_gate import _ACCEL_BUFFER, COUNTER_KEYS, GateLimits
+from numba import njit
+import numpy as np
 
 jit = njit(cache=True, error_model='numpy')
 jit_inline = njit(cache=True, error_model='numpy', inline='always')
@@ -93,7 +93,8 @@ def all_finite(vals, i):
 @jit_inline
 def release(cfg, mem, y, mem0, gf, gi, t, ns, ve, vn, ae, an, has_a, reset, event, out, work,
             st_event, st_ns, st_out, k):
-    """InputGate._finish + SimulationPipeline._run for one sample; returns the new state count.
+    """
+    InputGate._finish + SimulationPipeline._run for one sample; returns the new state count.
 
     The state (``out`` of the kernel) goes to row k of st_out when the simulator takes it.
     """
@@ -130,7 +131,7 @@ def release(cfg, mem, y, mem0, gf, gi, t, ns, ve, vn, ae, an, has_a, reset, even
 
 @jit_inline
 def release_pending(cfg, mem, y, mem0, gf, gi, event, out, work, st_event, st_ns, st_out, k):
-    """InputGate._release_pending (always counted unpaired, as its default)."""
+    """Mirror InputGate._release_pending, always counted unpaired (as its default)."""
     if gi[I_PENDING] == 0:
         return k
     gi[I_PENDING] = 0
@@ -143,7 +144,8 @@ def release_pending(cfg, mem, y, mem0, gf, gi, event, out, work, st_event, st_ns
 @jit
 def run_events(cfg_vec, mem, y, mem0, limits, gf, gi, acc_t, acc_v, kind, ns, t, vals, flags,
                count, final, st_event, st_ns, st_out):
-    """Events [0, count) through the gate and the simulator; ``final``: flush at the end.
+    """
+    Events [0, count) through the gate and the simulator; ``final``: flush at the end.
 
     limits = (max_speed, max_acceleration, max_gap, reset_threshold).  State k released
     while handling event i gets st_event[k] = i (count for the final flush), st_ns[k] its
@@ -267,7 +269,8 @@ def run_events(cfg_vec, mem, y, mem0, limits, gf, gi, acc_t, acc_v, kind, ns, t,
 
 # =========================================================================== Python side
 class CompiledPipeline:
-    """The state of one compiled gate + simulator; :meth:`feed` runs a batch of events.
+    """
+    The state of one compiled gate + simulator; :meth:`feed` runs a batch of events.
 
     Parameters
     ----------
@@ -276,6 +279,7 @@ class CompiledPipeline:
         its kernel state (``_cfg``, ``_mem``, ``_y``) is advanced in place.
     limits
         The gate's :class:`GateLimits`.
+
     """
 
     def __init__(self, simulator, limits: GateLimits = GateLimits()):
@@ -293,7 +297,7 @@ class CompiledPipeline:
 
     @property
     def counters(self) -> dict:
-        """The gate's counters plus ``rejected_kinematics`` (as ``SimulationPipeline``)."""
+        """Return the gate's counters plus ``rejected_kinematics`` (as ``SimulationPipeline``)."""
         return {name: int(self._gi[I_COUNT + j]) for j, name in enumerate(COUNTER_NAMES)}
 
     def flags(self, kind: np.ndarray, vals: np.ndarray, count: int) -> np.ndarray:
@@ -308,7 +312,8 @@ class CompiledPipeline:
 
     def feed(self, kind: np.ndarray, ns: np.ndarray, t: np.ndarray, vals: np.ndarray,
              count: int | None = None, final: bool = False):
-        """Run events [0, count); returns (state count, st_event, st_ns, st_out) views.
+        """
+        Run events [0, count); returns (state count, st_event, st_ns, st_out) views.
 
         ``st_out`` rows are the kernel's output vectors: ``compiled.O_T``, ``O_ORI`` (w, x,
         y, z), ``O_ERR``, ``O_TILT``, ``O_ANG`` (3), ``O_LAT``, ``O_LON`` (deg), ``O_NORM``,

@@ -1,4 +1,5 @@
-"""The input gate: checks, orders and pairs base-motion messages before the simulator sees them.
+"""
+The input gate: checks, orders and pairs base-motion messages before the simulator sees them.
 
 The live node and the offline replay both feed their messages through an :class:`InputGate`, so a
 bag replayed gives exactly what the node published.  Policy (README "Bad input"):
@@ -36,8 +37,11 @@ COUNTER_KEYS = ('accepted', 'rejected_nonfinite', 'rejected_speed', 'rejected_ac
 
 @dataclass(frozen=True)
 class GateLimits:
-    """Limits of the gate: ``max_speed`` m/s, ``max_acceleration`` m/s², ``max_gap`` s,
-    ``reset_threshold`` s."""
+    """
+    Limits of the gate.
+
+    ``max_speed`` m/s, ``max_acceleration`` m/s², ``max_gap`` s, ``reset_threshold`` s.
+    """
 
     max_speed: float = 1000.0
     max_acceleration: float = 200.0
@@ -47,7 +51,8 @@ class GateLimits:
 
 @dataclass
 class Sample:
-    """One velocity sample released to the simulator.
+    """
+    One velocity sample released to the simulator.
 
     ``t`` s; ``velocity`` (3,) m/s ENU; ``acceleration`` (3,) m/s² or None; ``position``
     (lat, lon) deg or None; ``reset``: restart the simulation before this sample; ``gap``: the
@@ -67,7 +72,7 @@ class InputGate:
 
     def __init__(self, limits: GateLimits = GateLimits()):
         self.limits = limits
-        self.counters = {key: 0 for key in COUNTER_KEYS}
+        self.counters = dict.fromkeys(COUNTER_KEYS, 0)
         self.last_rejection: str | None = None
         self._last_t: float | None = None       # stamp of the last velocity let through
         self._pending: Sample | None = None      # velocity waiting for its acceleration
@@ -77,7 +82,7 @@ class InputGate:
 
     # ------------------------------------------------------------------ inputs
     def velocity(self, t: float, v: Sequence[float]) -> list[Sample]:
-        """A velocity message (stamp s, ENU m/s); returns the samples now ready, in order."""
+        """Take a velocity message (stamp s, ENU m/s); return the samples now ready, in order."""
         v = np.asarray(v, dtype=float).reshape(-1)
         if not (math.isfinite(t) and v.shape == (3,) and np.all(np.isfinite(v))):
             return self._reject('rejected_nonfinite', f'velocity at t={t!r}: non-finite value')
@@ -119,7 +124,7 @@ class InputGate:
         return out
 
     def acceleration(self, t: float, a: Sequence[float]) -> list[Sample]:
-        """An acceleration message (stamp s, m/s²); returns the samples now ready."""
+        """Take an acceleration message (stamp s, m/s²); return the samples now ready."""
         a = np.asarray(a, dtype=float).reshape(-1)
         if not (math.isfinite(t) and a.shape == (3,) and np.all(np.isfinite(a))):
             return self._reject('rejected_nonfinite', f'acceleration at t={t!r}: non-finite')
@@ -142,7 +147,7 @@ class InputGate:
         return []
 
     def fix(self, t: float, latitude: float, longitude: float) -> list[Sample]:
-        """A position fix (degrees); it applies to the next velocity sample released."""
+        """Take a position fix in degrees; it applies to the next velocity sample released."""
         if not (math.isfinite(latitude) and math.isfinite(longitude) and abs(latitude) <= 90.0):
             return self._reject('rejected_fix', f'fix at t={t!r}: latitude/longitude '
                                 f'({latitude!r}, {longitude!r}) not finite degrees')

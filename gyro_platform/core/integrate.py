@@ -1,4 +1,5 @@
-"""The fixed-step integrator: classical 4th-order Runge-Kutta, steps aligned with the samples.
+"""
+The fixed-step integrator: classical 4th-order Runge-Kutta, steps aligned with the samples.
 
 A sample interval of length Δt is split into n = ⌈Δt / max_step⌉ equal steps, so every output
 lands exactly on a sample time and the base-motion interpolant is never extrapolated.
@@ -14,7 +15,7 @@ Rhs = Callable[[float, np.ndarray], np.ndarray]
 
 
 def substeps(interval: float, max_step: float) -> int:
-    """Number of equal steps for a sample interval (s): ⌈interval/max_step⌉, at least 1."""
+    """Return how many equal steps a sample interval (s) takes: ⌈interval/max_step⌉, at least 1."""
     # The 1e-9 slack keeps an interval that equals max_step up to round-off at one step.
     return max(1, math.ceil(interval / max_step - 1e-9))
 

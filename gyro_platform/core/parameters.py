@@ -1,4 +1,5 @@
-"""The one table of simulator parameters: names, types, defaults, ranges, units, descriptions.
+"""
+The one table of simulator parameters: names, types, defaults, ranges, units, descriptions.
 
 It feeds the core's validation (:func:`validate_params`), the node's ParameterDescriptors and the
 README's parameter table.  The node adds its own ROS-only rows (topics, limits, recording) in
@@ -24,7 +25,8 @@ EARTH_RATE = 7.292115e-5
 
 
 class ParameterError(ValueError):
-    """A parameter is unknown or has a value outside what is allowed.
+    """
+    A parameter is unknown or has a value outside what is allowed.
 
     ``str(err)`` is one line that names the parameter and the allowed values.
     """
@@ -36,7 +38,8 @@ class ParameterError(ValueError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: its type, default, allowed range or choices, unit and meaning.
+    """
+    One parameter: its type, default, allowed range or choices, unit and meaning.
 
     ``kind`` is one of ``'float'``, ``'int'``, ``'bool'``, ``'str'``, ``'vector3'``.
     ``low``/``high`` bound floats and ints (inclusive unless ``open_low``).  ``structural``
@@ -167,7 +170,8 @@ CORE_BY_NAME = {spec.name: spec for spec in CORE_PARAMETERS}
 
 
 def validate_params(params: dict | None) -> dict:
-    """Check a parameter dict against :data:`CORE_PARAMETERS` and fill in defaults.
+    """
+    Check a parameter dict against :data:`CORE_PARAMETERS` and fill in defaults.
 
     Raises
     ------
@@ -175,6 +179,7 @@ def validate_params(params: dict | None) -> dict:
         For an unknown name, a wrong type, NaN/Inf, or a value outside its range.  Cross-checks
         between parameters (inertia triangle inequality, sign of pendulosity) are made by
         :func:`gyro_platform.core.systems.build_system`.
+
     """
     params = dict(params or {})
     out = {}
@@ -187,7 +192,7 @@ def validate_params(params: dict | None) -> dict:
 
 
 def markdown_table(specs: Sequence[ParamSpec] = CORE_PARAMETERS) -> str:
-    """The README's parameter table, generated from the specs."""
+    """Return the README's parameter table, generated from the specs."""
     rows = ['| name | type | default | unit | allowed | meaning |', '|---|---|---|---|---|---|']
     for s in specs:
         default = list(s.default) if isinstance(s.default, tuple) else s.default

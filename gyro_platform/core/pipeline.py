@@ -1,4 +1,5 @@
-"""Gate plus simulator: what the live node and the offline replay both run, message by message.
+"""
+Gate plus simulator: what the live node and the offline replay both run, message by message.
 
 Feeding the same messages in the same order gives the same states, whichever front end it is.
 """
@@ -12,7 +13,8 @@ from gyro_platform.core.simulator import PlatformState, Simulator
 
 
 class SimulationPipeline:
-    """An :class:`InputGate` feeding a :class:`Simulator`.
+    """
+    An :class:`InputGate` feeding a :class:`Simulator`.
 
     Every method returns the :class:`PlatformState` of each sample that became ready, in order.
     A sample the simulator cannot take (the trihedron undefined, e.g. the Darboux trihedron at
@@ -28,19 +30,19 @@ class SimulationPipeline:
 
     @property
     def counters(self) -> dict:
-        """The gate's counters plus ``rejected_kinematics``."""
+        """Return the gate's counters plus ``rejected_kinematics``."""
         return self.gate.counters
 
     def velocity(self, t: float, v: Sequence[float]) -> list[PlatformState]:
-        """A velocity message (stamp s, ENU m/s)."""
+        """Take a velocity message (stamp s, ENU m/s)."""
         return self._run(self.gate.velocity(t, v))
 
     def acceleration(self, t: float, a: Sequence[float]) -> list[PlatformState]:
-        """An acceleration message (stamp s, ENU m/s²)."""
+        """Take an acceleration message (stamp s, ENU m/s²)."""
         return self._run(self.gate.acceleration(t, a))
 
     def fix(self, t: float, latitude: float, longitude: float) -> list[PlatformState]:
-        """A position fix (degrees)."""
+        """Take a position fix in degrees."""
         return self._run(self.gate.fix(t, latitude, longitude))
 
     def flush(self) -> list[PlatformState]:

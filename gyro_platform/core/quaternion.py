@@ -1,4 +1,5 @@
-"""Hamilton quaternion algebra, scalar first: λ = (λ0, λ1, λ2, λ3).
+"""
+Hamilton quaternion algebra, scalar first: λ = (λ0, λ1, λ2, λ3).
 
 Conventions are those of EQUATIONS.md §1: i1∘i2 = i3, λ is the *active* rotation carrying one triad
 into another, and components transform as v_xyz = λ̄∘v∘λ = A v.  The matrices M, N (C(1.5)), E3,
@@ -31,7 +32,7 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 
 
 def pure(v: np.ndarray) -> np.ndarray:
-    """The hyper-complex image v1 i1 + v2 i2 + v3 i3 of a 3-vector."""
+    """Return the hyper-complex image v1 i1 + v2 i2 + v3 i3 of a 3-vector."""
     return np.array([0.0, v[0], v[1], v[2]])
 
 
@@ -103,7 +104,8 @@ def about_z(angle: float) -> np.ndarray:
 
 
 def swing_twist(q: np.ndarray) -> tuple[float, float, float]:
-    """Split q = swing∘twist, twist about z by ψ and swing about a horizontal axis by θ.
+    """
+    Split q = swing∘twist, twist about z by ψ and swing about a horizontal axis by θ.
 
     Returns ``(θx, θy, ψ)``: the swing's rotation vector (θ·n_x, θ·n_y), whose length is the
     exact tilt angle θ of the z axis, and the twist angle ψ in (-π, π].  Both in rad.
@@ -136,5 +138,5 @@ def _wrap(angle: float) -> float:
 
 
 def canonical(q: np.ndarray) -> np.ndarray:
-    """q with a non-negative scalar part (q and -q are the same rotation)."""
+    """Return q with a non-negative scalar part (q and -q are the same rotation)."""
     return -q if q[0] < 0.0 else q

@@ -1,4 +1,5 @@
-"""Base-motion scenarios: analytic Earth-relative velocity and its rate, in local ENU.
+"""
+Base-motion scenarios: analytic Earth-relative velocity and its rate, in local ENU.
 
 Plain numpy, no ROS: ``gyro_platform.ros.base_motion`` publishes these, tests and the demo use
 them offline.
@@ -22,15 +23,15 @@ from __future__ import annotations
 import math
 from typing import Callable
 
-import numpy as np
-
 from gyro_platform.core.parameters import EARTH_RADIUS, GRAVITY
+import numpy as np
 
 SCENARIOS = ('stationary', 'circle', 'schuler_circulation', 'ship', 'aircraft')
 
 
 class Scenario:
-    """Base class: a pivot track on the sphere given by analytic ENU velocity and its rate.
+    """
+    Base class: a pivot track on the sphere given by analytic ENU velocity and its rate.
 
     Parameters
     ----------
@@ -39,6 +40,7 @@ class Scenario:
     initial_latitude, initial_longitude : float
         Start of the track, deg (ignored by ``schuler_circulation``, whose track is fixed by
         its centre and phase).
+
     """
 
     name = 'base'
@@ -64,7 +66,8 @@ class Scenario:
 
 
 class HeadingTrack(Scenario):
-    """Horizontal track from a speed law s(t) and an ENU heading law psi(t).
+    """
+    Horizontal track from a speed law s(t) and an ENU heading law psi(t).
 
     v = s (cos psi, sin psi, 0);  dv/dt = s' (cos psi, sin psi, 0) + s psi' (-sin psi, cos psi, 0).
     Subclasses implement :meth:`speed` -> (s, s') and :meth:`heading` -> (psi, psi').
@@ -107,7 +110,8 @@ class Stationary(Scenario):
 
 
 class Circle(HeadingTrack):
-    """A turn at constant speed: psi = heading0 + (speed/radius) t.
+    """
+    A turn at constant speed: psi = heading0 + (speed/radius) t.
 
     Parameters
     ----------
@@ -117,6 +121,7 @@ class Circle(HeadingTrack):
         Turn radius, m (default 500); positive turns left (counter-clockwise seen from above).
     heading : float
         Initial ENU yaw, rad (default 0 = east).
+
     """
 
     name = 'circle'
@@ -134,7 +139,8 @@ class Circle(HeadingTrack):
 
 
 class Ship(HeadingTrack):
-    """A ship zigzagging with smooth changes of speed.
+    """
+    A ship zigzagging with smooth changes of speed.
 
     s = speed + speed_amplitude sin(2 pi t / speed_period);
     psi = heading + zigzag_amplitude sin(2 pi t / zigzag_period).
@@ -148,12 +154,14 @@ class Ship(HeadingTrack):
                  zigzag_amplitude: float = math.radians(20.0), zigzag_period: float = 240.0,
                  **kwargs):
         super().__init__(**kwargs)
-        self.s0, self.ds, self.ws = float(speed), float(speed_amplitude), 2 * math.pi / speed_period
+        self.s0, self.ds = float(speed), float(speed_amplitude)
+        self.ws = 2 * math.pi / speed_period
         self.psi0, self.dpsi = float(heading), float(zigzag_amplitude)
         self.wz = 2 * math.pi / zigzag_period
 
     def speed(self, t):
-        return (self.s0 + self.ds * math.sin(self.ws * t), self.ds * self.ws * math.cos(self.ws * t))
+        return (self.s0 + self.ds * math.sin(self.ws * t),
+                self.ds * self.ws * math.cos(self.ws * t))
 
     def heading(self, t):
         return (self.psi0 + self.dpsi * math.sin(self.wz * t),
@@ -161,7 +169,8 @@ class Ship(HeadingTrack):
 
 
 class Aircraft(HeadingTrack):
-    """Level cruise at constant speed flying a box: straight legs, then 90 deg left turns.
+    """
+    Level cruise at constant speed flying a box: straight legs, then 90 deg left turns.
 
     Each cycle is ``leg`` s straight, then a ``turn`` s turn whose rate is a raised cosine
     (psi' = (pi/2)/turn * (1 - cos(2 pi u)), u in [0, 1]), so the bank angle starts and ends
@@ -191,7 +200,8 @@ class Aircraft(HeadingTrack):
 
 
 class SchulerCirculation(Scenario):
-    """Circulation with the Schuler period about a point of the equator (Zhbanov §5).
+    """
+    Circulation with the Schuler period about a point of the equator (Zhbanov §5).
 
     Earth-fixed axes xi eta zeta of EQUATIONS.md §8.6: eta = polar axis, zeta through the centre
     (latitude 0, longitude ``center_longitude``), xi = eta x zeta (east at the centre).  The
@@ -199,7 +209,8 @@ class SchulerCirculation(Scenario):
     and nu = sqrt(g/R), Z(5.3): a small circle of angular radius asin(rho), run once per Schuler
     period relative to the Earth.  Hence
 
-        latitude = asin(rho sin q),  longitude = center_longitude + atan2(rho cos q, sqrt(1-rho^2)),
+        latitude = asin(rho sin q),
+        longitude = center_longitude + atan2(rho cos q, sqrt(1-rho^2)),
         V_E = R rho nu (-sin q, cos q, 0)_{xi eta zeta}  (Earth-relative; Earth's rotation adds
         U x P to the absolute velocity, which the simulator does itself).
 
@@ -211,6 +222,7 @@ class SchulerCirculation(Scenario):
         g, m/s^2, for nu; use the simulator's value so that the circulation is exactly Schuler.
     center_longitude : float
         deg.  phase : float, rad, q at t = 0 (default 0: on the equator, heading north).
+
     """
 
     name = 'schuler_circulation'
@@ -284,12 +296,14 @@ _FACTORIES: dict[str, Callable[..., Scenario]] = {
 
 
 def make_scenario(name: str, **options) -> Scenario:
-    """Scenario by name; ``options`` go to its constructor (see each class).
+    """
+    Scenario by name; ``options`` go to its constructor (see each class).
 
     Raises
     ------
     ValueError
         One line naming the unknown scenario and the known ones.
+
     """
     if name not in _FACTORIES:
         raise ValueError(f"unknown scenario {name!r}; allowed: {', '.join(SCENARIOS)}")
@@ -297,7 +311,8 @@ def make_scenario(name: str, **options) -> Scenario:
 
 
 class DeadReckoner:
-    """Position on the sphere from a scenario's analytic velocity (RK4, fixed sub-steps).
+    """
+    Position on the sphere from a scenario's analytic velocity (RK4, fixed sub-steps).
 
     phi' = v_n / R,  L' = v_e / (R cos phi)  (EQUATIONS.md §6).  ``advance(t)`` must be called
     with non-decreasing t; each call integrates from the previous time in steps <= ``max_step``.
@@ -346,8 +361,11 @@ class PositionSource:
 
 
 def sample_scenario(scenario: Scenario, t: np.ndarray) -> dict[str, np.ndarray]:
-    """Arrays for the batch ``simulate()``: t (N,), velocity (N,3), acceleration (N,3),
-    latitude, longitude (N,) in deg.  ``t`` must be non-decreasing and start at >= 0.
+    """
+    Return arrays for the batch ``simulate()``.
+
+    t (N,), velocity (N,3), acceleration (N,3), latitude, longitude (N,) in deg.  ``t`` must be
+    non-decreasing and start at >= 0.
     """
     t = np.asarray(t, dtype=float)
     where = PositionSource(scenario)

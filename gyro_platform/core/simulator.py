@@ -1,4 +1,5 @@
-"""The simulator: a streaming :class:`Simulator` (one sample in, one state out) and :func:`simulate`.
+"""
+The simulator: a streaming :class:`Simulator` (one sample in, one state out) and :func:`simulate`.
 
 ``simulate()`` steps a :class:`Simulator` over the samples, so the batch and the live node
 compute the same numbers.  Frames and senses (see the README):
@@ -18,8 +19,6 @@ import math
 from typing import Sequence
 import warnings
 
-import numpy as np
-
 from gyro_platform.core import quaternion as quat
 from gyro_platform.core.base_motion import derivative_at_last, HermiteInterval
 from gyro_platform.core.dynamics import make_dynamics, SampleMotion
@@ -27,6 +26,7 @@ from gyro_platform.core.earth import Earth, POLAR_LIMIT_DEG
 from gyro_platform.core.integrate import rk4_step, substeps
 from gyro_platform.core.parameters import validate_params
 from gyro_platform.core.systems import build_system
+import numpy as np
 
 # Velocity samples kept for differentiating when no acceleration is given (cubic through 4).
 _HISTORY = 4
@@ -70,7 +70,8 @@ def _resolve_backend(backend: str, form: str, system) -> str:
 
 @dataclass
 class PlatformState:
-    """The platform at one sample time ``t`` (s).  Quaternions are (w, x, y, z).
+    """
+    The platform at one sample time ``t`` (s).  Quaternions are (w, x, y, z).
 
     ``norm_error`` is the largest ||λ| - 1| seen before renormalisation in the last interval;
     ``substeps`` and ``step`` (s) are the integration steps used for it.
@@ -89,7 +90,8 @@ class PlatformState:
 
 
 class Simulator:
-    """Streaming gyro-platform simulator over samples of base motion.
+    """
+    Streaming gyro-platform simulator over samples of base motion.
 
     Parameters
     ----------
@@ -110,6 +112,7 @@ class Simulator:
     ------
     ParameterError
         For an unknown parameter or an invalid value (the message names it).
+
     """
 
     def __init__(self, params: dict | None = None, *, form: str = 'second_order',
@@ -150,7 +153,8 @@ class Simulator:
 
     @property
     def state_vector(self) -> np.ndarray | None:
-        """A copy of the integrated state, or None before the first interval.
+        """
+        Return a copy of the integrated state, or None before the first interval.
 
         Layout (the reference's): C(4.10) [Λ (4), Λ' (4), ψ_free, φ, L]; gyrohorizoncompass
         [Λ (4), λ4, ψ_free, φ, L]; first-order form [Λ (4), p, q, ψ_free, φ, L].  Λ is the
@@ -169,7 +173,8 @@ class Simulator:
     def step(self, t: float, velocity_enu: Sequence[float],
              acceleration_enu: Sequence[float] | None = None,
              position: Sequence[float] | None = None) -> PlatformState:
-        """Advance to sample time ``t`` and return the platform state there.
+        """
+        Advance to sample time ``t`` and return the platform state there.
 
         Parameters
         ----------
@@ -191,6 +196,7 @@ class Simulator:
             For non-finite input or a time that does not increase; the state is unchanged.
         KinematicsError
             When the reference trihedron is undefined (a pole; v = 0 for Darboux).
+
         """
         if self._kernel is not None:
             return self._step_compiled(t, velocity_enu, acceleration_enu, position)
@@ -306,7 +312,8 @@ class SimulationResult:
 def simulate(params: dict | None, t: np.ndarray, velocity_enu: np.ndarray,
              acceleration_enu: np.ndarray | None = None, position: np.ndarray | None = None,
              *, form: str = 'second_order', backend: str = 'auto') -> SimulationResult:
-    """Simulate the platform over sampled base motion.
+    """
+    Simulate the platform over sampled base motion.
 
     Parameters
     ----------
@@ -330,6 +337,7 @@ def simulate(params: dict | None, t: np.ndarray, velocity_enu: np.ndarray,
     SimulationResult
         ``t``, ``orientation`` (N, 4) w,x,y,z, ``error`` (N, 4), ``tilt`` (N,) rad,
         ``error_angles`` (N, 3) rad, ``latitude``/``longitude`` (N,) deg, ``norm_error`` (N,).
+
     """
     t = np.asarray(t, dtype=float)
     vel = np.asarray(velocity_enu, dtype=float)
@@ -353,7 +361,8 @@ def simulate(params: dict | None, t: np.ndarray, velocity_enu: np.ndarray,
 
 
 def _simulate_compiled(sim: Simulator, t, vel, acc, pos) -> SimulationResult:
-    """simulate() on the compiled kernel: the same sample_step as Simulator.step, in one call.
+    """
+    simulate() on the compiled kernel: the same sample_step as Simulator.step, in one call.
 
     The result arrays are allocated once and filled by the kernel, which also runs the input
     checks; only a rejected sample comes back here, for the reference's message.
@@ -396,14 +405,15 @@ def _first_bad_sample(t, vel, acc, pos) -> int:
 
 
 def _checked_sample(t, velocity_enu, acceleration_enu, position, t_last):
-    """The reference input checks of :meth:`Simulator.step`: (t, v (2,), a (2,) or None)."""
+    """Run :meth:`Simulator.step`'s reference input checks; return (t, v (2,), a (2,) or None)."""
     t = float(t)
     v = _finite_vector('velocity_enu', velocity_enu)[:2]
     a = None if acceleration_enu is None else \
         _finite_vector('acceleration_enu', acceleration_enu)[:2]
     if position is not None:
         lat_deg, lon_deg = (float(x) for x in position)
-        if not (math.isfinite(lat_deg) and math.isfinite(lon_deg)) or abs(lat_deg) > POLAR_LIMIT_DEG:
+        if (not (math.isfinite(lat_deg) and math.isfinite(lon_deg))
+                or abs(lat_deg) > POLAR_LIMIT_DEG):
             raise ValueError(f'position must be finite (lat, lon) degrees with |lat| <= '
                              f'{POLAR_LIMIT_DEG}, got {position!r}')
     if not math.isfinite(t):
@@ -414,7 +424,8 @@ def _checked_sample(t, velocity_enu, acceleration_enu, position, t_last):
 
 
 def _fast_sample(t, velocity_enu, acceleration_enu, position, t_last):
-    """Kernel arguments for plain, valid input; None sends the sample to the reference checks.
+    """
+    Kernel arguments for plain, valid input; None sends the sample to the reference checks.
 
     Returns (t, ve, vn, has_a, ae, an, has_pos, lat, lon).
     """

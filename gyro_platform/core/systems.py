@@ -1,4 +1,5 @@
-"""The gyropendulum systems of EQUATIONS.md §7 as constants of C(1.1): a, k, lm and the law for r.
+"""
+The gyropendulum systems of EQUATIONS.md §7 as constants of C(1.1): a, k, lm and the law for r.
 
 C(1.1)  p' - a r q = M_x/k,   q' + a r p = M_y/k,   with C(1.7) for M_x, M_y.
 
@@ -25,7 +26,8 @@ from gyro_platform.core.parameters import ParameterError
 
 @dataclass(frozen=True)
 class SystemModel:
-    """Constants of one system.
+    """
+    Constants of one system.
 
     ``a`` gyroscopic coefficient (-), ``k`` moment of inertia of C(1.1) (kg·m²), ``lm`` the
     pendulosity l·m (kg·m); ``spin_law`` is ``'constant'`` (r = ``spin_rate``, rad/s),
@@ -59,7 +61,7 @@ class SystemModel:
 def _positive(p: dict, name: str, system: str) -> float:
     value = p[name]
     if value <= 0.0:
-        raise ParameterError(name, f"{system} needs {name} > 0, got {value!r}")
+        raise ParameterError(name, f'{system} needs {name} > 0, got {value!r}')
     return value
 
 
@@ -72,12 +74,14 @@ def _triangle(i1: float, i3: float) -> None:
 
 
 def build_system(p: dict, earth: Earth) -> SystemModel:
-    """Make the :class:`SystemModel` for validated parameters ``p`` (see ``validate_params``).
+    """
+    Make the :class:`SystemModel` for validated parameters ``p`` (see ``validate_params``).
 
     Raises
     ------
     ParameterError
         When the parameters do not describe a physical body of that system.
+
     """
     system = p['system']
     lm = p['pendulosity']

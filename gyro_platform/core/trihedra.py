@@ -1,4 +1,5 @@
-"""Reference-trihedron kinematics: p0, q0, r0, their rates, and w1..w3.
+"""
+Reference-trihedron kinematics: p0, q0, r0, their rates, and w1..w3.
 
 Every trihedron here has z0 along the geocentric vertical, upward, so it is the ENU frame turned
 about the vertical by an azimuth ψ (x0 at ψ counter-clockwise from east).  Then (EQUATIONS.md §6)
@@ -27,7 +28,8 @@ DARBOUX_MIN_SPEED = 1e-6
 
 @dataclass
 class Kinematics:
-    """Reference-trihedron kinematics at one instant.
+    """
+    Reference-trihedron kinematics at one instant.
 
     ``p0, q0, r0`` absolute rate of x0y0z0 in its own axes (rad/s) and ``dp0, dq0, dr0`` their
     derivatives (rad/s²); ``w1, w2, w3`` the pivot's absolute acceleration in x0y0z0 (m/s²);
@@ -71,7 +73,8 @@ def darboux_azimuth(m: AbsoluteMotion) -> tuple[float, float, float]:
 
 def reference_kinematics(trihedron: str, earth: Earth, motion: AbsoluteMotion, psi_free: float,
                          need_darboux: bool) -> Kinematics:
-    """Kinematics of ``trihedron`` for the pivot's absolute motion.
+    """
+    Kinematics of ``trihedron`` for the pivot's absolute motion.
 
     ``psi_free`` is the current azimuth (rad) of the azimuth-free trihedron (a state variable);
     ``need_darboux`` asks for the Darboux azimuth and rates (spin law or ideal frame).

@@ -1,4 +1,5 @@
-"""The node's /diagnostics status: counters in, one DiagnosticStatus with a level and a sentence.
+"""
+The node's /diagnostics status: counters in, one DiagnosticStatus with a level and a sentence.
 
 :func:`assess` decides the level and the human message from a :class:`DiagnosticsSnapshot`
 (plain numbers, testable without ROS); :func:`to_message` builds the
@@ -34,7 +35,8 @@ REJECTION_REASONS = {
 
 @dataclass
 class DiagnosticsSnapshot:
-    """What the node knows at one diagnostics tick.
+    """
+    What the node knows at one diagnostics tick.
 
     ``counters`` are the gate's cumulative counts; ``previous`` the ones at the last tick.
     """
@@ -114,7 +116,8 @@ def _fmt(value) -> str:
 
 
 def to_message(s: DiagnosticsSnapshot, stamp) -> DiagnosticArray:
-    """DiagnosticArray with one status named ``'<node>: simulator'`` (diagnostic_updater style).
+    """
+    Return a DiagnosticArray of one status ``'<node>: simulator'`` (diagnostic_updater style).
 
     Keys (values are strings): input_rate_hz, received, accepted, every gate counter
     (rejected_nonfinite, rejected_speed, rejected_acceleration, rejected_backwards,

@@ -1,4 +1,5 @@
-"""Core state <-> ROS messages: THE one place where quaternions change component order.
+"""
+Core state <-> ROS messages: THE one place where quaternions change component order.
 
 The core is scalar-first, ``(w, x, y, z)``; ``geometry_msgs/msg/Quaternion`` is ``(x, y, z, w)``.
 Every conversion between the two goes through :func:`quaternion_to_msg` /
@@ -42,7 +43,8 @@ def nanoseconds_to_stamp(ns: int) -> Time:
 
 
 def seconds_to_stamp(t: float) -> Time:
-    """``builtin_interfaces/msg/Time`` nearest to ``t`` seconds (rounded to the nanosecond).
+    """
+    ``builtin_interfaces/msg/Time`` nearest to ``t`` seconds (rounded to the nanosecond).
 
     ``seconds_to_stamp(stamp_to_seconds(s)) == s`` holds for stamps below about 9e6 s (where a
     float still resolves 1 ns); for epoch-sized stamps keep the original stamp instead.
@@ -62,7 +64,8 @@ def msg_to_quaternion(msg: Quaternion) -> np.ndarray:
 
 
 def state_to_messages(state, frame_id: str, stamp: Time | None = None):
-    """The three output messages of one :class:`~gyro_platform.PlatformState`.
+    """
+    Return the three output messages of one :class:`~gyro_platform.PlatformState`.
 
     Parameters
     ----------
@@ -83,6 +86,7 @@ def state_to_messages(state, frame_id: str, stamp: Time | None = None):
     tilt : geometry_msgs/msg/Vector3Stamped
         ``state.error_angles`` in rad: x, y = tilt about the ideal x0, y0 axes; z = azimuth
         error (swing-twist decomposition of ``error``).
+
     """
     if stamp is None:
         stamp = seconds_to_stamp(state.t)

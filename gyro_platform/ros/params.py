@@ -19,11 +19,10 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-from rclpy.exceptions import ParameterException
-
 from gyro_platform.core.input_gate import GateLimits
 from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError, ParamSpec
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterException
 
 _P = ParamSpec
 _GATE = GateLimits()  # the gate's defaults are the node's: live and replay agree
@@ -79,7 +78,7 @@ _BIG = sys.float_info.max
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """ParameterDescriptor of one spec: type, description with unit, range, read_only."""
+    """Build the ParameterDescriptor of one spec: type, description with unit, range, read_only."""
     desc = ParameterDescriptor(
         name=spec.name,
         type=_ROS_TYPE[spec.kind],
@@ -99,7 +98,11 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
 
 
 def _override_value(node, name: str) -> tuple[bool, Any]:
-    """The value given for ``name`` by --params-file / -p, if any (rclpy keeps them per node)."""
+    """
+    Return the value given for ``name`` by --params-file / -p, if any.
+
+    rclpy keeps them per node.
+    """
     overrides = getattr(node, '_parameter_overrides', {}) or {}
     if name not in overrides:
         return False, None
@@ -124,6 +127,7 @@ def declare_specs(node, specs) -> dict[str, Any]:
     ------
     ParameterError
         For a value outside what the spec allows (one line: name and allowed values).
+
     """
     values = {}
     for spec in specs:
@@ -147,7 +151,7 @@ def unknown_overrides(node, specs=NODE_PARAMETERS) -> list[str]:
 
 
 def core_params(values: dict[str, Any]) -> dict[str, Any]:
-    """The dict for ``Simulator(params)``: the core rows of ``values``."""
+    """Return the dict for ``Simulator(params)``: the core rows of ``values``."""
     return {name: values[name] for name in CORE_NAMES}
 
 

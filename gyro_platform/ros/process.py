@@ -24,12 +24,16 @@ EXIT_OK, EXIT_FAILURE, EXIT_PARAMETER = 0, 1, 2
 EVENTS_SPIN_SLICE_S = 0.5
 
 
-def make_executor(use_events_executor: bool):
-    """A SingleThreadedExecutor, or rclpy's experimental EventsExecutor when asked for."""
+def make_executor(use_events_executor: bool, context=None):
+    """A SingleThreadedExecutor, or rclpy's experimental EventsExecutor when asked for.
+
+    ``context``: the rclpy Context (None = the default one).  An EventsExecutor must be
+    spun with :func:`spin_events_executor`, not its own ``spin()``.
+    """
     if use_events_executor:
         from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    return SingleThreadedExecutor()
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
 
 
 def spin_events_executor(executor, context) -> None:
@@ -51,7 +55,7 @@ def spin_events_executor(executor, context) -> None:
 
 def spin(node, use_events_executor: bool = False) -> None:
     """Spin ``node`` until shutdown (SIGINT/SIGTERM raise ExternalShutdownException here)."""
-    executor = make_executor(use_events_executor)
+    executor = make_executor(use_events_executor, node.context)
     executor.add_node(node)
     try:
         if use_events_executor:

@@ -1,4 +1,5 @@
-"""``recorder``: record the given topics into a rosbag2 MCAP bag.
+"""
+``recorder``: record the given topics into a rosbag2 MCAP bag.
 
 Usage::
 
@@ -16,17 +17,16 @@ import argparse
 import sys
 import time
 
+from gyro_platform.bag.schemas import message_class, SchemaError
+from gyro_platform.bag.writer import BagExistsError, BagWriteError, BagWriter
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from gyro_platform.bag.schemas import message_class, SchemaError
-from gyro_platform.bag.writer import BagExistsError, BagWriteError, BagWriter
-
 
 def subscription_qos(offered: list) -> QoSProfile:
-    """A QoS that matches every offered profile: best effort if any publisher is, etc."""
+    """Return a QoS that matches every offered profile: best effort if any publisher is, etc."""
     qos = QoSProfile(depth=1000)
     if any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in offered):
         qos.reliability = ReliabilityPolicy.BEST_EFFORT

@@ -1,4 +1,5 @@
-"""The node's recording: inputs and outputs into one rosbag2 (MCAP) bag, never fatal.
+"""
+The node's recording: inputs and outputs into one rosbag2 (MCAP) bag, never fatal.
 
 A thin wrapper over :class:`gyro_platform.bag.writer.BagWriter` for the live node:
 
@@ -27,7 +28,8 @@ def default_bag_path(cwd: str | None = None, prefix: str = 'gyro_platform') -> s
 
 
 class NodeRecording:
-    """Record messages of known topics; failures are kept, not raised.
+    """
+    Record messages of known topics; failures are kept, not raised.
 
     Parameters
     ----------
@@ -36,6 +38,7 @@ class NodeRecording:
     topics : list of (topic, type, qos)
         Resolved topic name, e.g. ``/base/velocity``; type such as
         ``geometry_msgs/msg/TwistStamped``; the rclpy QoSProfile offered/used on it.
+
     """
 
     def __init__(self, bag_path: str, topics):
@@ -53,7 +56,7 @@ class NodeRecording:
 
     @property
     def failed(self) -> bool:
-        """True when nothing more can be recorded (open failed or the writer failed)."""
+        """Return True when nothing more can be recorded (open failed or the writer failed)."""
         return self.open_error is not None or (self.writer is not None and self.writer.failed)
 
     @property
