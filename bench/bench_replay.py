@@ -75,6 +75,19 @@ class StandInSimulator:
         return self.state
 
 
+def peak_rss_mib() -> float:
+    """Peak resident set of this process in MiB: VmHWM, which exec resets.
+
+    getrusage's ru_maxrss is not used: Linux carries it across fork + exec, so a child would
+    report at least its parent's size.
+    """
+    with open('/proc/self/status', encoding='ascii') as status:
+        for line in status:
+            if line.startswith('VmHWM:'):
+                return int(line.split()[1]) / 1024.0
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def child(kind: str, bag: str, out: str) -> None:
     """Run one measurement in this (fresh) process; print JSON with seconds and peak RSS."""
     # imports (rclpy, numpy, mcap) are not part of the measured time
@@ -104,7 +117,7 @@ def child(kind: str, bag: str, out: str) -> None:
                          bulk=True if kind == 'bulk' else False)
         n = summary.input_samples
     wall = time.perf_counter() - t0
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # KiB -> MiB
+    rss = peak_rss_mib()
     print(json.dumps({'n': n, 'wall_s': wall, 'peak_rss_mib': rss, 'load_s': load}))
 
 
