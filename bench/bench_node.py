@@ -1,4 +1,5 @@
-"""Node benchmark: gyro_platform_node across processes at 200 Hz and 1 kHz, both executors.
+"""
+Node benchmark: gyro_platform_node across processes at 200 Hz and 1 kHz, both executors.
 
 Three processes on this machine, in a ROS domain of their own on loopback:
 
@@ -76,8 +77,12 @@ def make_stamp_ns(wall_ns: int, seq: int) -> int:
 
 
 def sequence_numbers(stamps_ns: np.ndarray, t0_ns: int, rate_hz: float) -> np.ndarray:
-    """Recover each stamp's sequence number: ``seq % 1000`` is in the stamp, and the pacing
-    puts sample k at t0 + k / rate plus a lateness far below 500 periods."""
+    """
+    Recover each stamp's sequence number.
+
+    ``seq % 1000`` is in the stamp, and the pacing puts sample k at t0 + k / rate plus a
+    lateness far below 500 periods.
+    """
     residue = stamps_ns % 1000
     approx = (stamps_ns - t0_ns) * 1e-9 * rate_hz
     return (np.round((approx - residue) / 1000.0) * 1000 + residue).astype(np.int64)
@@ -85,7 +90,7 @@ def sequence_numbers(stamps_ns: np.ndarray, t0_ns: int, rate_hz: float) -> np.nd
 
 # ---------------------------------------------------------------------------- publisher
 def run_publisher(rate_hz: float, duration_s: float) -> int:
-    """``--publisher`` mode: wait for a line on stdin, publish, print a JSON summary."""
+    """Wait for a line on stdin, publish, print a JSON summary (``--publisher`` mode)."""
     import rclpy
     from geometry_msgs.msg import AccelStamped, TwistStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -184,7 +189,7 @@ class Receiver:
             pass
 
     def node_sees_publishers(self) -> bool:
-        """The node's own diagnostics report matched velocity and acceleration writers."""
+        """Tell whether the node's diagnostics report our velocity and acceleration writers."""
         from gyro_platform.ros.diagnostics import values_of
         for msg in reversed(self.diagnostics[-3:]):
             values = values_of(msg)
@@ -226,7 +231,7 @@ def run_case(receiver: Receiver, env: dict, rate_hz: float, duration_s: float,
     publisher = subprocess.Popen(
         [sys.executable, os.path.abspath(__file__), '--publisher', str(rate_hz),
          str(duration_s)], env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    result = {'executor': executor, 'rate_hz': rate_hz}
+    result = {'executor': executor, 'rate_hz': rate_hz, 'load1': os.getloadavg()[0]}
     try:
         assert publisher.stdout.readline().strip() == 'ready'
         receiver.diagnostics.clear()
@@ -286,7 +291,8 @@ def run_case(receiver: Receiver, env: dict, rate_hz: float, duration_s: float,
 COLUMNS = (('executor', '{}'), ('rate_hz', '{:g}'), ('input_hz', '{:.1f}'), ('sent', '{}'),
            ('received', '{}'), ('lost', '{}'), ('duplicates', '{}'), ('reordered', '{}'),
            ('p50_us', '{:.0f}'), ('p99_us', '{:.0f}'), ('max_us', '{:.0f}'),
-           ('cpu_pct', '{:.1f}'), ('exit_code', '{}'), ('exit_s', '{:.2f}'))
+           ('cpu_pct', '{:.1f}'), ('exit_code', '{}'), ('exit_s', '{:.2f}'),
+           ('late_p99_ms', '{:.2f}'), ('load1', '{:.2f}'))
 
 
 def print_table(rows: list[dict], all_topics: bool) -> None:
@@ -306,7 +312,9 @@ def print_table(rows: list[dict], all_topics: bool) -> None:
         if 'error' in row:
             print(f"{row['executor']} @ {row['rate_hz']:g} Hz: {row['error']}")
     print('latency: first input publish -> our callback (2 DDS hops + node); cpu: node process, '
-          '% of one core over the publishing window; exit: after SIGINT.', flush=True)
+          '% of one core over the publishing window; exit: after SIGINT; late_p99_ms: how late '
+          'the publisher woke for its deadlines (a contention gauge); load1: the 1-min load '
+          f'average at the case start, on {os.cpu_count()} cores.', flush=True)
 
 
 def main(argv=None) -> int:

@@ -141,13 +141,7 @@ def assert_outputs_match(io, result, first=0):
     assert {m.header.frame_id for m in io.orientation[first:first + n]} == {'enu'}
 
 
-EVENTS_BROKEN = pytest.mark.xfail(
-    reason='rclpy 7.1.6 wheels: EventsExecutor never fires timers and drops most samples of '
-    'two best-effort subscriptions (measured); the option stays, marked experimental',
-    strict=False)
-
-
-@pytest.mark.parametrize('executor', ['default', pytest.param('events', marks=EVENTS_BROKEN)])
+@pytest.mark.parametrize('executor', ['default', 'events'])
 @pytest.mark.parametrize('with_acceleration', [True, False], ids=['paired', 'differentiated'])
 def test_outputs_match_simulate(launch, io, ros, executor, with_acceleration):
     extra = ['--events-executor'] if executor == 'events' else []

@@ -1,4 +1,5 @@
-"""``base_motion``: the embedded default source of base motion for gyro_platform_node.
+"""
+``base_motion``: the embedded default source of base motion for gyro_platform_node.
 
 Publishes, at ``rate`` Hz of scenario time, for the scenario ``scenario`` of
 :mod:`gyro_platform.core.scenarios`:
@@ -19,17 +20,16 @@ import math
 import time
 
 from geometry_msgs.msg import AccelStamped, TwistStamped
-import rclpy
-from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import NavSatFix, NavSatStatus
-
 from gyro_platform.core.parameters import CORE_BY_NAME, ParamSpec
 from gyro_platform.core.scenarios import make_scenario, PositionSource, SCENARIOS
 from gyro_platform.ros.messages import nanoseconds_to_stamp
 from gyro_platform.ros.params import declare_specs, unknown_overrides
 from gyro_platform.ros.process import run_process
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 _P = ParamSpec
 BASE_MOTION_PARAMETERS: tuple[ParamSpec, ...] = (
@@ -70,7 +70,7 @@ SUBSCRIBER_WAIT_S = 30.0
 
 
 def scenario_from_values(values: dict):
-    """The :class:`~gyro_platform.core.scenarios.Scenario` the parameter values describe."""
+    """Build the :class:`~gyro_platform.core.scenarios.Scenario` the parameter values name."""
     name = values['scenario']
     options = {'earth_radius': values['earth_radius'],
                'initial_latitude': values['initial_latitude'],
@@ -104,7 +104,7 @@ class BaseMotionNode(Node):
         self.published = 0
 
     def _matched(self) -> int:
-        """Subscribers matched on every sample topic (the least of them)."""
+        """Count the subscribers matched on every sample topic (the least of them)."""
         pubs = [p for p in (self.pub_velocity, self.pub_acceleration, self.pub_fix) if p]
         return min(p.get_subscription_count() for p in pubs)
 
@@ -133,7 +133,8 @@ class BaseMotionNode(Node):
             lat, lon = self.position(tau)
             fix = NavSatFix()
             fix.header.stamp, fix.header.frame_id = stamp, frame
-            fix.status.status, fix.status.service = NavSatStatus.STATUS_FIX, NavSatStatus.SERVICE_GPS
+            fix.status.status = NavSatStatus.STATUS_FIX
+            fix.status.service = NavSatStatus.SERVICE_GPS
             fix.latitude, fix.longitude, fix.altitude = lat, (lon + 180.0) % 360.0 - 180.0, 0.0
             fix.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
             self.pub_fix.publish(fix)

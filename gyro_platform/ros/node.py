@@ -1,4 +1,5 @@
-"""``gyro_platform_node``: base motion in, platform orientation and error out.
+"""
+``gyro_platform_node``: base motion in, platform orientation and error out.
 
 A thin rclpy front end over the core's :class:`~gyro_platform.core.pipeline.SimulationPipeline`
 (the :class:`InputGate` feeding the streaming :class:`Simulator`, exactly what the offline
@@ -24,13 +25,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, qos_profile_sensor_data,
-                       ReliabilityPolicy)
-from sensor_msgs.msg import NavSatFix
-
 from gyro_platform.core.pipeline import SimulationPipeline
 from gyro_platform.core.simulator import Simulator
 from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
@@ -39,6 +33,12 @@ from gyro_platform.ros.params import (check_frame_id, core_params, declare_node_
                                       gate_limits, unknown_overrides)
 from gyro_platform.ros.process import run_process, spin
 from gyro_platform.ros.recording import NodeRecording
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
+                       ReliabilityPolicy)
+from sensor_msgs.msg import NavSatFix
 
 NODE_NAME = 'gyro_platform_node'
 OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -58,9 +58,12 @@ def input_qos(depth: int) -> QoSProfile:
 
 
 def warm_up(params: dict) -> None:
-    """Step a throw-away Simulator twice so the compiled kernels are loaded (or compiled, on a
-    fresh install) before the first input: otherwise the first sample blocks the executor for
-    up to a second and the best-effort input queue overflows."""
+    """
+    Step a throw-away Simulator so that the compiled kernels are loaded before the first input.
+
+    On a fresh install they are compiled here; otherwise the first sample would block the
+    executor for up to a second and the best-effort input queue would overflow.
+    """
     sim = Simulator(params)
     try:
         for k in range(3):  # moving east at 1 m/s: every trihedron is defined
@@ -116,7 +119,7 @@ class GyroPlatformNode(Node):
             self.create_timer(FLUSH_PERIOD_S, self.recording.flush, clock=steady)
         self.get_logger().info(
             f"system {self.values['system']} in the {self.values['reference_trihedron']} "
-            f"trihedron; listening on {self.sub_velocity.topic_name}")
+            f'trihedron; listening on {self.sub_velocity.topic_name}')
 
     # ------------------------------------------------------------------ set-up helpers
     def _open_recording(self, in_qos: QoSProfile) -> NodeRecording:
@@ -214,7 +217,7 @@ class GyroPlatformNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def snapshot(self) -> DiagnosticsSnapshot:
-        """The current counters as a :class:`DiagnosticsSnapshot`; advances the period."""
+        """Take the current counters as a :class:`DiagnosticsSnapshot`; advance the period."""
         now = time.monotonic()
         prev = self._diag_prev
         state = self.pipeline.last_state
@@ -261,10 +264,10 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     """Non-ROS command-line options (ROS ones go after ``--ros-args``)."""
     parser = argparse.ArgumentParser(
         prog=NODE_NAME, description='Gyro platform simulator node. Parameters: --ros-args '
-        '--params-file config/<system>.yaml -p name:=value (see docs/ros_node.md).')
+        '--params-file config/<system>.yaml -p name:=value (see the README).')
     parser.add_argument('--events-executor', action='store_true',
-                        help="spin with rclpy's EventsExecutor (experimental in rclpy; about a "
-                        'third of the CPU at 1 kHz; see docs/ros_node.md)')
+                        help="spin with rclpy's EventsExecutor (experimental in rclpy; about half "
+                        "to two thirds of the default executor's CPU; see the README)")
     return parser.parse_args(args)
 
 

@@ -57,8 +57,9 @@ NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
        "Bag directory to create (must not exist). '' = bags/gyro_platform_<YYYYmmdd-HHMMSS> "
        'under the working directory.', structural=True),
     _P('use_events_executor', 'bool', False, '-',
-       "Spin with rclpy's experimental EventsExecutor (about a third of the CPU at 1 kHz); the "
-       'command-line flag --events-executor does the same.', structural=True),
+       "Spin with rclpy's experimental EventsExecutor (about half to two thirds of the default "
+       "executor's CPU); the command-line flag --events-executor does the same.",
+       structural=True),
 )
 NODE_PARAMETERS: tuple[ParamSpec, ...] = CORE_PARAMETERS + NODE_OWN_PARAMETERS
 NODE_BY_NAME = {spec.name: spec for spec in NODE_PARAMETERS}

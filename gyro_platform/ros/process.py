@@ -1,4 +1,5 @@
-"""The process around a node: rclpy init, one-line parameter errors, spinning, clean shutdown.
+"""
+The process around a node: rclpy init, one-line parameter errors, spinning, clean shutdown.
 
 Exit codes of the console scripts: 0 after a normal end, Ctrl-C (SIGINT) or SIGTERM (rclpy turns
 both into ``ExternalShutdownException``, so ``finally`` blocks run and recordings are closed);
@@ -10,11 +11,10 @@ from __future__ import annotations
 import sys
 from typing import Callable, Sequence
 
+from gyro_platform.core.parameters import ParameterError
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-
-from gyro_platform.core.parameters import ParameterError
 
 EXIT_OK, EXIT_FAILURE, EXIT_PARAMETER = 0, 1, 2
 
@@ -25,7 +25,8 @@ EVENTS_SPIN_SLICE_S = 0.5
 
 
 def make_executor(use_events_executor: bool, context=None):
-    """A SingleThreadedExecutor, or rclpy's experimental EventsExecutor when asked for.
+    """
+    Make a SingleThreadedExecutor, or rclpy's experimental EventsExecutor when asked for.
 
     ``context``: the rclpy Context (None = the default one).  An EventsExecutor must be
     spun with :func:`spin_events_executor`, not its own ``spin()``.
@@ -37,7 +38,8 @@ def make_executor(use_events_executor: bool, context=None):
 
 
 def spin_events_executor(executor, context) -> None:
-    """Run an EventsExecutor until ``context`` shuts down, with bounded waits.
+    """
+    Run an EventsExecutor until ``context`` shuts down, with bounded waits.
 
     Why not ``executor.spin()``: in rclpy 7.1.6 (the Jazzy wheels) it waits on its event queue
     with the deadline ``steady_clock::time_point::max()``, which makes the wait return at once:
@@ -68,7 +70,8 @@ def spin(node, use_events_executor: bool = False) -> None:
 
 def run_process(prog: str, body: Callable[[list[str]], int],
                 argv: Sequence[str] | None = None) -> int:
-    """Run ``body(non_ros_args)`` inside rclpy init/shutdown; map errors to exit codes.
+    """
+    Run ``body(non_ros_args)`` inside rclpy init/shutdown; map errors to exit codes.
 
     ``body`` creates its node(s), spins, and destroys them in its own ``finally``.
     """
