@@ -76,7 +76,8 @@ class StandInSimulator:
 
 
 def peak_rss_mib() -> float:
-    """Peak resident set of this process in MiB: VmHWM, which exec resets.
+    """
+    Return the peak resident set of this process in MiB: VmHWM, which exec resets.
 
     getrusage's ru_maxrss is not used: Linux carries it across fork + exec, so a child would
     report at least its parent's size.

@@ -59,7 +59,7 @@ def nutation_period():
     # Substituting u = lo + (hi - lo) sin²φ removes the inverse-square-root end singularities.
     integrand = lambda phi: 2 * (hi - lo) * math.sin(phi) * math.cos(phi) / math.sqrt(  # noqa
         max(f(lo + (hi - lo) * math.sin(phi) ** 2), 1e-300))
-    return 2 * quad(integrand, 0, math.pi / 2, epsabs=0, epsrel=1e-13, limit=200)[0], lo, hi
+    return 2 * quad(integrand, 0, math.pi / 2, epsabs=0, epsrel=1e-11, limit=200)[0], lo, hi
 
 
 def initial_state(sim):
