@@ -47,9 +47,10 @@ NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
     _P('diagnostics_period', 'float', 1.0, 's',
        'Period of /diagnostics, on the steady (wall) clock so it also runs under use_sim_time.',
        low=0.01, high=3600.0, structural=True),
-    _P('input_depth', 'int', 100, '-',
-       'History depth of the best-effort (sensor-data) input subscriptions; absorbs scheduler '
-       'hiccups at IMU rates.', low=1, high=100000, structural=True),
+    _P('input_depth', 'int', 1000, '-',
+       'History depth of the best-effort (sensor-data) input subscriptions: 1 s at 1 kHz, to '
+       'absorb scheduler stalls (100 ms and more seen on 2-core VMs).', low=1, high=100000,
+       structural=True),
     _P('record', 'bool', False, '-',
        'Record inputs and outputs into an MCAP rosbag2 bag (gyro_platform.bag.writer).',
        structural=True),

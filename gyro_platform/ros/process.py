@@ -65,6 +65,9 @@ def spin(node, use_events_executor: bool = False) -> None:
         else:
             executor.spin()
     finally:
+        # Detach the node before the executor goes: the EventsExecutor keeps raw handles of
+        # its entities, and destroying the node under it can crash the process at exit.
+        executor.remove_node(node)
         executor.shutdown(timeout_sec=1.0)
 
 
