@@ -24,8 +24,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- numba (the compiled path; optional: numpy fallback), mcap and mcap-ros2-support (bags)
+       have no rosdep keys: `pip install -r requirements.txt` (README). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_flake8</test_depend>
