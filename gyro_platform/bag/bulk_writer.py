@@ -22,8 +22,7 @@ import zlib
 
 from gyro_platform.bag.qos import qos_profile_dict, qos_yaml
 from gyro_platform.bag.schemas import full_definition, type_hash
-from gyro_platform.bag.writer import (bag_metadata, BagExistsError, BagWriteError,
-                                      write_metadata_yaml)
+from gyro_platform.bag.writer import bag_metadata, create_bag_file, write_metadata_yaml
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata,
@@ -72,18 +71,7 @@ class BulkBagWriter:
         self._end_ns = 0
         self._closed = False
         self._started = False
-        if os.path.lexists(self.bag_dir):
-            raise BagExistsError(f'bag {self.bag_dir} already exists; bags are never '
-                                 'overwritten: choose another bag_path or remove it')
-        try:
-            os.makedirs(self.bag_dir)
-            self._file = open(self.path, 'xb', buffering=1 << 20)
-        except FileExistsError:
-            raise BagExistsError(f'bag {self.bag_dir} already exists; bags are never '
-                                 'overwritten') from None
-        except OSError as err:
-            raise BagWriteError(err.errno, f'cannot create bag {self.bag_dir}: '
-                                f'{err.strerror or err}') from None
+        self._file = create_bag_file(self.bag_dir, self.path, buffering=1 << 20)
         self._offset = 0               # bytes written so far (tell() would flush the buffer)
         self._pool = ThreadPoolExecutor(max_workers=1)
         self._pending = None           # the chunk being compressed: (future, framing)

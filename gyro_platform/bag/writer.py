@@ -111,6 +111,32 @@ class _Topic:
         self.qos, self.type_hash, self.count = qos, thash, 0
 
 
+def create_bag_file(bag_dir: str, path: str, buffering: int = -1):
+    """
+    Create the bag folder and its .mcap file, refusing to overwrite anything.
+
+    Raises
+    ------
+    BagExistsError
+        If the folder (or the file) exists already: bags are never overwritten.
+    BagWriteError
+        If the folder or the file cannot be created.
+
+    """
+    if os.path.lexists(bag_dir):
+        raise BagExistsError(f'bag {bag_dir} already exists; bags are never overwritten: '
+                             'choose another bag_path or remove it')
+    try:
+        os.makedirs(bag_dir)
+        return open(path, 'xb', buffering=buffering)
+    except FileExistsError:
+        raise BagExistsError(f'bag {bag_dir} already exists; bags are never overwritten') \
+            from None
+    except OSError as err:
+        raise BagWriteError(err.errno, f'cannot create bag {bag_dir}: '
+                            f'{err.strerror or err}') from None
+
+
 class BagWriter:
     """
     Write a rosbag2 (MCAP storage) bag.
@@ -153,18 +179,7 @@ class BagWriter:
         self._start_ns: int | None = None
         self._end_ns = 0
         self._closed = False
-        if os.path.lexists(self.bag_dir):
-            raise BagExistsError(f'bag {self.bag_dir} already exists; bags are never '
-                                 'overwritten: choose another bag_path or remove it')
-        try:
-            os.makedirs(self.bag_dir)
-            self._stream = stream if stream is not None else open(self.path, 'xb')
-        except FileExistsError:
-            raise BagExistsError(f'bag {self.bag_dir} already exists; bags are never '
-                                 'overwritten') from None
-        except OSError as err:
-            raise BagWriteError(err.errno, f'cannot create bag {self.bag_dir}: '
-                                f'{err.strerror or err}') from None
+        self._stream = stream if stream is not None else create_bag_file(self.bag_dir, self.path)
         self._owns_stream = stream is None
         self._mcap = McapWriter(self._stream, chunk_size=chunk_size,
                                 compression=CompressionType.ZSTD)
