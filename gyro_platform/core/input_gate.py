@@ -83,16 +83,13 @@ class InputGate:
     # ------------------------------------------------------------------ inputs
     def velocity(self, t: float, v: Sequence[float]) -> list[Sample]:
         """Take a velocity message (stamp s, ENU m/s); return the samples now ready, in order."""
-        v = np.asarray(v, dtype=float).reshape(-1)
-        if not (math.isfinite(t) and v.shape == (3,) and np.all(np.isfinite(v))):
-            return self._reject('rejected_nonfinite', f'velocity at t={t!r}: non-finite value')
-        speed = float(np.linalg.norm(v))
-        if speed > self.limits.max_speed:
-            return self._reject('rejected_speed', f'velocity at t={t:.6f} s: speed {speed:.6g} '
-                                f'm/s above max_speed {self.limits.max_speed:g}')
+        v = self._checked(t, v, 'velocity', 'non-finite value', 'rejected_speed',
+                          self.limits.max_speed, 'speed {:.6g} m/s above max_speed {:g}')
+        if v is None:
+            return []
         out: list[Sample] = []
         reset = gap = False
-        last = self._newest_stamp()
+        last = self._last_t
         if last is not None:
             if t == last:
                 return self._reject('rejected_duplicate', f'velocity at t={t:.9f} s: duplicate '
@@ -125,14 +122,10 @@ class InputGate:
 
     def acceleration(self, t: float, a: Sequence[float]) -> list[Sample]:
         """Take an acceleration message (stamp s, m/s²); return the samples now ready."""
-        a = np.asarray(a, dtype=float).reshape(-1)
-        if not (math.isfinite(t) and a.shape == (3,) and np.all(np.isfinite(a))):
-            return self._reject('rejected_nonfinite', f'acceleration at t={t!r}: non-finite')
-        mag = float(np.linalg.norm(a))
-        if mag > self.limits.max_acceleration:
-            return self._reject('rejected_acceleration', f'acceleration at t={t:.6f} s: '
-                                f'{mag:.6g} m/s^2 above max_acceleration '
-                                f'{self.limits.max_acceleration:g}')
+        a = self._checked(t, a, 'acceleration', 'non-finite', 'rejected_acceleration',
+                          self.limits.max_acceleration, '{:.6g} m/s^2 above max_acceleration {:g}')
+        if a is None:
+            return []
         self._pairing = True
         if self._pending is not None and self._pending.t == t:
             sample, self._pending = self._pending, None
@@ -159,8 +152,17 @@ class InputGate:
         return self._release_pending(unpaired=True)
 
     # ------------------------------------------------------------------ internals
-    def _newest_stamp(self) -> float | None:
-        return self._last_t
+    def _checked(self, t, value, what, nonfinite, too_big, limit, too_big_text):
+        """Return the 3-vector as floats, or None after counting and logging its rejection."""
+        vec = np.asarray(value, dtype=float).reshape(-1)
+        if not (math.isfinite(t) and vec.shape == (3,) and np.all(np.isfinite(vec))):
+            self._reject('rejected_nonfinite', f'{what} at t={t!r}: {nonfinite}')
+            return None
+        size = float(np.linalg.norm(vec))
+        if size > limit:
+            self._reject(too_big, f'{what} at t={t:.6f} s: ' + too_big_text.format(size, limit))
+            return None
+        return vec
 
     def _release_pending(self, unpaired: bool = True) -> list[Sample]:
         if self._pending is None:
