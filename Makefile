@@ -27,8 +27,7 @@ $(STAMP): $(VENV)/.deps $(SOURCES)
 	@rm -rf build *.egg-info
 	@# Compile the numba kernels into the installed package's cache once (1-2 min), so the
 	@# node, the CLI and the tests start warm.  After the install: reinstalling invalidates it.
-	cd /tmp && $(CURDIR)/$(PY) -c 'from gyro_platform.core.compiled import warm; warm()'
-	cd /tmp && $(CURDIR)/$(PY) -c 'from gyro_platform.replay import warm; warm()'
+	cd /tmp && $(CURDIR)/$(PY) -m gyro_platform.warm
 	@touch $@
 
 test: $(STAMP)

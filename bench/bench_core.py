@@ -1,11 +1,12 @@
 """
-Core benchmark: compiled simulate() against the numpy reference and solve_ivp(DOP853).
+Core benchmark: the kernels' simulate() against the numpy reference and solve_ivp(DOP853).
 
 Prints, from one run on this machine: steps/s of the numpy reference Simulator (per-step
-RK4), of the compiled simulate() (best and median of repeats) and of scipy's
-solve_ivp(DOP853) at matched accuracy, the ratios, the streaming Simulator's µs per sample,
-the ensemble's platform-steps/s on 1 and 2 threads and the cold compile cost (a subprocess
-with an empty NUMBA_CACHE_DIR).  Nothing here is a test.
+RK4, test/reference), of the compiled simulate() (best and median of repeats), of the same
+kernels run as plain Python (numba hidden, a subprocess) and of scipy's solve_ivp(DOP853) at
+matched accuracy, the ratios, the streaming Simulator's µs per sample, the ensemble's
+platform-steps/s on 1 and 2 threads and the cold compile cost (a subprocess with an empty
+NUMBA_CACHE_DIR).  Nothing here is a test.
 
 Cases: schuler_pendulum, azimuth-free trihedron, second-order form C(4.10) (8 attitude states
 + 3 track states), 45° N on the rotating Earth, a 25 m/s circle of 800 m radius sampled at
@@ -14,11 +15,11 @@ and the same circle with white noise on the samples (0.05 m/s, 0.05 m/s²), as m
 arrives.
 
 DOP853 is what a user would write with scipy: solve_ivp(method='DOP853') of the numpy
-reference right-hand side (SecondOrderDynamics.rhs) with the same piecewise-Hermite base
-motion through the same 100 Hz samples, t_eval at the samples, from the same initial state.
-Its tolerance is tightened until its error in λ (the attitude relative to the reference
-trihedron) against a fine reference (the same samples, 40 RK4 steps per sample) is no larger
-than ours.
+reference right-hand side (test/reference SecondOrderDynamics.rhs) with the same
+piecewise-Hermite base motion through the same 100 Hz samples, t_eval at the samples, from the
+same initial state.  Its tolerance is tightened until its error in λ (the attitude relative to
+the reference trihedron) against a fine reference (the same samples, 40 RK4 steps per sample)
+is no larger than ours.
 """
 from __future__ import annotations
 
@@ -33,6 +34,8 @@ import time
 
 import numpy as np
 
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, '..', 'test'))   # the numpy reference: test/reference
 RATE = 100.0
 PARAMS = {'system': 'schuler_pendulum', 'reference_trihedron': 'azimuth_free',
           'initial_latitude': 45.0, 'initial_error': [1e-3, 0.0, 0.0], 'max_step': 0.01}
@@ -69,7 +72,7 @@ class PiecewiseHermite:
     """
 
     def __init__(self, t, vel, acc):
-        from gyro_platform.core.base_motion import HermiteInterval
+        from reference.base_motion import HermiteInterval
         self.t = t
         self.pieces = [HermiteInterval(t[k], t[k + 1], vel[k, :2], acc[k, :2], vel[k + 1, :2],
                                        acc[k + 1, :2]) for k in range(len(t) - 1)]
@@ -79,7 +82,7 @@ class PiecewiseHermite:
         return self.pieces[k].evaluate(tt)
 
 
-def attitudes(params: dict, t, vel, acc, backend: str) -> np.ndarray:
+def attitudes(params: dict, t, vel, acc, which: str) -> np.ndarray:
     """
     λ (N, 4) at the samples (instrument relative to the reference trihedron), streamed.
 
@@ -87,7 +90,8 @@ def attitudes(params: dict, t, vel, acc, backend: str) -> np.ndarray:
     errors are round-off for every method), while λ turns with the trihedron and the spin.
     """
     from gyro_platform.core.simulator import Simulator
-    sim = Simulator(params, backend=backend)
+    from reference import simulator as reference
+    sim = Simulator(params) if which == 'kernel' else reference.Simulator(params)
     lam = np.zeros((len(t), 4))
     for i in range(len(t)):
         sim.step(t[i], vel[i], acc[i])
@@ -108,8 +112,8 @@ def dop853(t, vel, acc, rtol: float, atol: float):
     Returns (λ (N, 4), s, f-evals).
     """
     from scipy.integrate import solve_ivp
-    from gyro_platform.core.simulator import Simulator
-    sim = Simulator(PARAMS, backend='numpy')
+    from reference import simulator as reference
+    sim = reference.Simulator(PARAMS)
     dyn = sim.dynamics
     motion = PiecewiseHermite(t, vel, acc)
     start = time.perf_counter()
@@ -130,15 +134,15 @@ def accuracy(name: str, t, vel, acc) -> dict:
     DOP853's tolerance is tightened until it matches ours.  Also returns the speeds of the numpy
     path and DOP853.
     """
-    from gyro_platform.core.simulator import simulate
+    from reference import simulator as reference
     print(f'{name}: {t[-1]:g} s of motion', flush=True)
-    fine = attitudes(dict(PARAMS, max_step=0.01 / FINE), t, vel, acc, 'compiled')
-    ours = attitudes(PARAMS, t, vel, acc, 'compiled')
+    fine = attitudes(dict(PARAMS, max_step=0.01 / FINE), t, vel, acc, 'kernel')
+    ours = attitudes(PARAMS, t, vel, acc, 'kernel')
     our_err = lambda_error(ours, fine)
     n_np = min(len(t), 2001)  # the numpy path's speed and error from its first 20 s
-    numpy_s = timings(lambda: simulate(PARAMS, t[:n_np], vel[:n_np], acc[:n_np],
-                                       backend='numpy'), 1)[0]
-    numpy_lam = attitudes(PARAMS, t[:n_np], vel[:n_np], acc[:n_np], 'numpy')
+    numpy_s = timings(lambda: reference.simulate(PARAMS, t[:n_np], vel[:n_np], acc[:n_np]),
+                      1)[0]
+    numpy_lam = attitudes(PARAMS, t[:n_np], vel[:n_np], acc[:n_np], 'reference')
     tried = []
     for rtol in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13):
         atol = rtol * 1e-3  # λ' components are ~1e-3 of λ's: the same relative demand
@@ -158,10 +162,23 @@ def accuracy(name: str, t, vel, acc) -> dict:
             'matched': ivp_err <= our_err}
 
 
+def plain_python_rate(samples: int = 2001) -> float:
+    """Steps/s of simulate() with numba hidden: the kernels as plain Python (a subprocess)."""
+    code = ('import sys; sys.modules["numba"] = None\n'
+            'import time, warnings; warnings.simplefilter("ignore")\n'
+            'sys.path.insert(0, %r)\n'
+            'from bench_core import circle, PARAMS\n'
+            'from gyro_platform import simulate\n'
+            't, v, a = circle(%d); s = time.perf_counter(); simulate(PARAMS, t, v, a)\n'
+            'print((len(t) - 1) / (time.perf_counter() - s))' % (HERE, samples))
+    return float(subprocess.run([sys.executable, '-c', code], check=True, capture_output=True,
+                                text=True).stdout)
+
+
 def cold_compile() -> tuple[float, float]:
     """(cold, warm) wall time of a process that compiles or loads every kernel (warm())."""
     code = ('import time; s = time.perf_counter(); '
-            'from gyro_platform.core.compiled import warm; warm(); '
+            'from gyro_platform.warm import warm; warm(); '
             'print(time.perf_counter() - s)')
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
@@ -192,7 +209,7 @@ def main(argv=None) -> int:
     print(f'machine: {cores} cores ({usable} usable), load average {load:.2f} at start, '
           f'python {sys.version.split()[0]}, numba {numba.__version__}')
     print(__doc__.split('\n\n')[2].replace('\n', ' '))
-    simulate(PARAMS, *circle(10), backend='compiled')  # load the kernels
+    simulate(PARAMS, *circle(10))  # load the kernels
 
     rows = [accuracy('smooth circle', *circle(int(args.duration * RATE) + 1))]
     t, vel, acc = circle(int(args.noisy_duration * RATE) + 1)
@@ -203,13 +220,13 @@ def main(argv=None) -> int:
 
     # compiled simulate() speed
     t, vel, acc = circle(args.samples)
-    fast = timings(lambda: simulate(PARAMS, t, vel, acc, backend='compiled'), args.repeat)
+    fast = timings(lambda: simulate(PARAMS, t, vel, acc), args.repeat)
     fast_best, fast_median = (args.samples - 1) / min(fast), \
         (args.samples - 1) / statistics.median(fast)
 
     # streaming step
     n_stream = 20001
-    sim = Simulator(PARAMS, backend='compiled')
+    sim = Simulator(PARAMS)
 
     def stream():
         sim.reset()
@@ -230,6 +247,7 @@ def main(argv=None) -> int:
                                                          initial_error=errs), 3)
     numba.set_num_threads(threads_max)
     steps = members * (n_ens - 1)
+    plain = plain_python_rate()
     cold = cold_compile() if not args.no_cold else None
 
     print(f"\n{'compiled simulate() (best of %d)' % args.repeat:<50}{fast_best:>14,.0f} steps/s")
@@ -249,6 +267,8 @@ def main(argv=None) -> int:
             print('  DOP853 did not reach our accuracy even at rtol 1e-13')
         print(f"  compiled / numpy reference: {fast_best / r['numpy_rate']:8.0f}x;  compiled / "
               f"solve_ivp(DOP853): {fast_best / r['ivp_rate']:8.1f}x at matched accuracy")
+    print(f'the same kernels as plain Python (no numba): {plain:10,.0f} steps/s '
+          f'(compiled: {fast_best / plain:,.0f}x faster)')
     print(f'streaming Simulator.step:        {stream_us:10.2f} µs per input sample')
     for threads, times in ens.items():
         print(f'ensemble {members} members, {threads} thread(s): '

@@ -4,9 +4,8 @@ Replay throughput and memory: a one-hour 100 Hz base-motion bag, end to end.
 Prints, side by side:
 
 * the time merely to decode the bag with mcap-ros2-support (per-message Python decoding);
-* the reference replay (per message, ``bulk=False``) on a 5-minute slice (labelled);
-* the bulk replay (compiled gate + simulator, a chunk at a time; what ``replay`` chooses)
-  end to end on the 10- and the 60-minute bag;
+* the replay (compiled decoding, gate, simulator and encoding, a chunk at a time) end to end
+  on the 5-, 10- and 60-minute bags;
 * peak RSS of each run (each in a fresh child process), to show memory is flat in the bag's
   length.
 
@@ -56,25 +55,6 @@ def make_bag(path: str, minutes: float) -> int:
     return n
 
 
-class StandInSimulator:
-    """BENCH ONLY: returns a constant state, to measure everything but the physics."""
-
-    def __init__(self):
-        import numpy as np
-        from gyro_platform import PlatformState
-        self.state = PlatformState(
-            t=0.0, orientation=np.array([1.0, 0.0, 0.0, 0.0]),
-            error=np.array([1.0, 0.0, 0.0, 0.0]), tilt=0.0, error_angles=np.zeros(3),
-            latitude=0.0, longitude=0.0, norm_error=0.0, substeps=1, step=0.01)
-
-    def reset(self):
-        pass
-
-    def step(self, t, velocity_enu, acceleration_enu=None, position=None):
-        self.state.t = t
-        return self.state
-
-
 def peak_rss_mib() -> float:
     """
     Return the peak resident set of this process in MiB: VmHWM, which exec resets.
@@ -95,13 +75,10 @@ def child(kind: str, bag: str, out: str) -> None:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     import gyro_platform.replay  # noqa: F401
-    from gyro_platform.ros import messages  # noqa: F401
-    import gyro_platform.core.pipeline  # noqa: F401
     load = 0.0
-    if kind == 'bulk':   # numba loads its cached machine code on first call: a fixed cost
-        t0 = time.perf_counter()
-        gyro_platform.replay.warm()
-        load = time.perf_counter() - t0
+    if kind == 'replay':   # numba loads its cached machine code on first call: a fixed cost
+        from gyro_platform.warm import warm
+        load = warm()
     t0 = time.perf_counter()
     if kind == 'decode':
         n = 0
@@ -113,9 +90,7 @@ def child(kind: str, bag: str, out: str) -> None:
                     n += 1
     else:
         from gyro_platform.replay import replay
-        sim = StandInSimulator() if kind == 'standin' else None
-        summary = replay(bag, out, {}, progress=False, simulator=sim,
-                         bulk=True if kind == 'bulk' else False)
+        summary = replay(bag, out, {}, progress=False)
         n = summary.input_samples
     wall = time.perf_counter() - t0
     rss = peak_rss_mib()
@@ -148,13 +123,10 @@ def main(argv=None) -> None:
                       f'serialization), {size / 2**20:.1f} MiB')
             bags[label] = path
         rows = []
-        short, *_, long_ = bags
-        plan = [(long_, 'decode', 'decode only (mcap-ros2-support)'),
-                (short, 'real', 'REFERENCE replay (per message), 5-min slice'),
-                (short, 'bulk', 'bulk replay (compiled, per chunk)')]
-        plan += [(label, 'bulk', 'bulk replay (compiled, per chunk)')
-                 for label in bags if label != short]
-        _run_child('bulk', bags[short], os.path.join(tmp, 'warm_up'))  # load the kernel cache
+        short, *_, long_ = bags  # noqa: F841  (short: the warm-up)
+        plan = [(long_, 'decode', 'decode only (mcap-ros2-support)')]
+        plan += [(label, 'replay', 'replay (compiled, per chunk)') for label in bags]
+        _run_child('replay', bags[short], os.path.join(tmp, 'warm_up'))  # the kernel cache
         for label, kind, name in plan:
             path = bags[label]
             out = os.path.join(tmp, f'out_{kind}_{os.path.basename(path)}')
@@ -171,10 +143,10 @@ def main(argv=None) -> None:
         print('input samples = velocity + acceleration messages (2 per 10 ms tick); '
               '"x real time" = bag duration / wall time; decode-only counts messages decoded.')
         loads = [r['load_s'] for _, _, r in rows if r['load_s']]
-        print(f'bulk: loading the cached numba kernels once per process took '
+        print(f'replay: loading the cached numba kernels once per process took '
               f'{min(loads):.2f}-{max(loads):.2f} s (not in the wall times above).')
         print('ticks/s = samples/s / 2; the output bag gets 5 messages per tick.  Peak RSS of '
-              'the bulk runs: compare the 10- and 60-minute rows (flat = bounded by chunks).')
+              'the replays: compare the 10- and 60-minute rows (flat = bounded by chunks).')
 
 
 if __name__ == '__main__':

@@ -1,22 +1,15 @@
 """
 gyro_platform: simulator of inertial gyro platforms in Rodrigues-Hamilton parameters.
 
-The physics core (``gyro_platform.core``) is plain numpy; ROS lives in ``gyro_platform.ros``,
-bags in ``gyro_platform.bag``.
+The physics core (``gyro_platform.core``) knows nothing of ROS; ROS lives in
+``gyro_platform.ros``, bags in ``gyro_platform.bag``.  The physics as implemented, with the
+papers' equation numbers, is in docs/physics.md.
 """
+from gyro_platform.core.ensemble import EnsembleResult, simulate_ensemble  # noqa: F401
+from gyro_platform.core.errors import KinematicsError  # noqa: F401
 from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError  # noqa: F401
-
 from gyro_platform.core.simulator import (  # noqa: F401
     PlatformState, simulate, SimulationResult, Simulator,
 )
 
-
-def __getattr__(name: str):
-    # Ensembles need numba; importing them lazily keeps `import gyro_platform` working without.
-    if name in ('simulate_ensemble', 'EnsembleResult'):
-        from gyro_platform.core import ensemble
-        return getattr(ensemble, name)
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
-
-
-__version__ = '0.1.0'
+__version__ = '0.2.0'

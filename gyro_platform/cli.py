@@ -51,13 +51,13 @@ def cmd_repair(args) -> int:
 
 def cmd_replay(args) -> int:
     """Run the simulator over a bag's base motion and write an output bag."""
-    from gyro_platform.replay import load_params_file, replay
+    from gyro_platform.config import load_params_file
+    from gyro_platform.replay import replay
     params = load_params_file(args.params) if args.params else {}
     summary = replay(args.input, args.output, params,
                      velocity_topic=args.velocity_topic,
                      acceleration_topic=args.acceleration_topic,
-                     fix_topic=args.fix_topic,
-                     progress=not args.quiet, bulk=False if args.no_bulk else None)
+                     fix_topic=args.fix_topic, progress=not args.quiet)
     if not args.quiet:
         print(summary.text())
     return 0
@@ -117,8 +117,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help='AccelStamped input topic (default: %(default)s)')
     p.add_argument('--fix-topic', default='/base/fix',
                    help='NavSatFix input topic (default: %(default)s)')
-    p.add_argument('--no-bulk', action='store_true',
-                   help='use the per-message reference replay instead of the compiled bulk path')
     p.add_argument('-q', '--quiet', action='store_true',
                    help='no progress bar and no summary')
     p.set_defaults(func=cmd_replay)
@@ -157,8 +155,8 @@ def main(argv=None) -> int:
         return args.func(args)
     except (BagReadError, BagExistsError, BagWriteError, ParameterError) as err:
         parser.exit(2, f'gyro-platform: error: {err}\n')
-    except KeyboardInterrupt:
-        parser.exit(130, 'gyro-platform: interrupted\n')
+    except KeyboardInterrupt as err:
+        parser.exit(130, f'gyro-platform: {err or "interrupted"}\n')
     except OSError as err:
         parser.exit(2, f'gyro-platform: error: {err}\n')
 

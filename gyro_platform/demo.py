@@ -146,12 +146,9 @@ def main(argv=None) -> int:
 
 def _summarise(bag: str, sent: int) -> int:
     from gyro_platform.bag.reader import BagReader, BagReadError
-    from gyro_platform.replay import load_params_file
+    from gyro_platform.config import core_params, load_params_file
+    from gyro_platform.replay import replay
     from gyro_platform.report import report
-    from gyro_platform.ros.messages import fix_is_usable, stamp_to_seconds
-    from rclpy.serialization import deserialize_message
-    from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped
-    from sensor_msgs.msg import NavSatFix
 
     try:
         rep = report(bag, bag + '_report')
@@ -159,57 +156,35 @@ def _summarise(bag: str, sent: int) -> int:
         print(f'demo: {err}')
         return 1
     print('\n' + rep.table())
-    # The node's recorded output against the same pipeline (gate + simulator) run offline on
-    # the recorded input, message by message in the order the node received them.
-    from gyro_platform.core.pipeline import SimulationPipeline
-    from gyro_platform.ros.params import core_params, gate_limits
+    # The node's recorded outputs against a replay of its recorded inputs: the same gate and
+    # simulator, and the same CDR encoder, so the same bytes.
     params = load_params_file(_config('schuler_pendulum'))
     params.update(initial_latitude=48.0, initial_longitude=11.0)
-    core = core_params(params)
-    pipeline = SimulationPipeline(core, gate_limits(params))
-    types = {'/base/velocity': TwistStamped, '/base/acceleration': AccelStamped,
-             '/base/fix': NavSatFix, '/platform/orientation': QuaternionStamped}
-    node_q, states, vel, acc = {}, [], {}, {}
-    for topic, _, _, data in BagReader(bag).raw_messages(list(types)):
-        msg = deserialize_message(data, types[topic])
-        t = stamp_to_seconds(msg.header.stamp)
-        if topic == '/base/velocity':
-            v = msg.twist.linear
-            vel[t] = (v.x, v.y, v.z)
-            states += pipeline.velocity(t, vel[t])
-        elif topic == '/base/acceleration':
-            a = msg.accel.linear
-            acc[t] = (a.x, a.y, a.z)
-            states += pipeline.acceleration(t, acc[t])
-        elif topic == '/base/fix':
-            if fix_is_usable(msg.status.status):
-                states += pipeline.fix(t, msg.latitude, msg.longitude)
-        else:
-            q = msg.quaternion
-            node_q[t] = (q.w, q.x, q.y, q.z)
-    states += pipeline.flush()
-    out = node_q
-    times = [s.t for s in states if s.t in node_q]
-    agreement = max((np.abs(np.array(node_q[s.t]) - s.orientation).max()
-                     for s in states if s.t in node_q), default=float('nan'))
-    from gyro_platform.core.simulator import SimulationResult
-    res = SimulationResult(*(np.array([getattr(s, f) for s in states]) for f in (
-        't', 'orientation', 'error', 'tilt', 'error_angles', 'latitude', 'longitude',
-        'norm_error')))
-    final = res.error[-1]
-    lost = sent - len(out)
-    print(f'\nsamples: {sent} published by base_motion, {len(out)} simulated by the node'
-          + (f' ({lost} lost on the best-effort input: a busy machine)' if lost else ''))
-    print(f'final error quaternion (w, x, y, z): {np.array2string(final, precision=9)}')
-    print(f'node output vs the same pipeline offline on the recorded input: '
-          f'max |dq| = {agreement:.2e} over {len(times)} samples')
-    both = [t for t in res.t if t in vel and t in acc]
-    plot = _comparison_plot(bag + '_report', core, np.array(both),
-                            np.array([vel[t] for t in both]), np.array([acc[t] for t in both]))
+    replayed = bag + '_replay'
+    replay(bag, replayed, params, progress=False)
+    outputs = ['/platform/orientation', '/platform/error', '/platform/tilt']
+    node_out = [d for _, _, _, d in BagReader(bag).raw_messages(outputs)]
+    replay_out = [d for _, _, _, d in BagReader(replayed).raw_messages(outputs)]
+    same = node_out == replay_out
+    lost = sent - len(node_out) // 3
+    print(f'\nsamples: {sent} published by base_motion, {len(node_out) // 3} simulated by the '
+          'node' + (f' ({lost} lost on the best-effort input: a busy machine)' if lost else ''))
+    print(f'node outputs vs a replay of the recorded inputs: '
+          f"{'byte-identical' if same else 'DIFFERENT'} ({len(node_out)} messages)")
+    motion = {}
+    for topic, _, _, msg in BagReader(bag).messages(['/base/velocity', '/base/acceleration']):
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        v = msg.twist.linear if topic == '/base/velocity' else msg.accel.linear
+        motion.setdefault(ns, {})[topic] = (v.x, v.y, v.z)
+    both = sorted(ns for ns, m in motion.items() if len(m) == 2)
+    t = (np.array(both) - both[0]) / 1e9
+    plot = _comparison_plot(bag + '_report', core_params(params), t,
+                            np.array([motion[ns]['/base/velocity'] for ns in both]),
+                            np.array([motion[ns]['/base/acceleration'] for ns in both]))
     print(f'bag:   {bag}')
     for path in rep.plots + [plot]:
         print(f'plot:  {path}')
-    return 0 if times and agreement < 1e-9 else 1
+    return 0 if node_out and same else 1
 
 
 def _comparison_plot(out_dir, core, t, vel, acc) -> str:

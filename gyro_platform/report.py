@@ -17,13 +17,19 @@ from dataclasses import dataclass, field
 import math
 import os
 
-from gyro_platform.bag import cdr
+from gyro_platform.bag.cdr import (decode, DECODED, FOREIGN, NAVSATFIX, STAMPED_VECTOR,
+                                   VECTOR3_STAMPED)
 from gyro_platform.bag.reader import BagReader, BagReadError
-from gyro_platform.ros.messages import fix_is_usable
+from gyro_platform.bag.schemas import message_class
+from gyro_platform.bag.writer import PARAMETERS_KEY
+from gyro_platform.core.dead_reckoning import DeadReckoner
+from gyro_platform.core.gate import STATUS_NO_FIX
+from gyro_platform.core.parameters import CORE_BY_NAME, ParameterError, validate_params
 import numpy as np
+import yaml
+
 
 BAND_S = (600.0, 4 * 3600.0)
-EARTH_RADIUS = 6_371_000.0
 ARCMIN = math.pi / (180 * 60)
 _MAX_PLOT_POINTS = 20_000
 
@@ -138,25 +144,26 @@ def report(bag: str, out_dir: str | None = None, *, orientation_topic: str = '/p
     reader = BagReader(bag)
     t_ns, ex, ey, ez = array('q'), array('d'), array('d'), array('d')
     fix_lat, fix_lon = array('d'), array('d')
-    vel_t, vel_e, vel_n = array('d'), array('d'), array('d')
-    for topic, _, _, data in reader.raw_messages([orientation_topic, fix_topic, velocity_topic]):
+    vel_t, vel_e, vel_n = array('q'), array('d'), array('d')
+    for topic, msg_type, _, data in reader.raw_messages([orientation_topic, fix_topic,
+                                                         velocity_topic]):
+        layouts = {fix_topic: NAVSATFIX, velocity_topic: STAMPED_VECTOR}
+        layout = layouts.get(topic, VECTOR3_STAMPED)
+        decoded = _decoded(data, layout, msg_type)
+        if decoded is None:
+            continue
+        ns, x, y, z = decoded
         if topic == orientation_topic:
-            ns, x, y, z = _vector(data, 'geometry_msgs/msg/Vector3Stamped', 'vector')
             t_ns.append(ns)
             ex.append(x)
             ey.append(y)
             ez.append(z)
         elif topic == fix_topic:
-            decoded = cdr.navsatfix(data)
-            if decoded is None:
-                continue
-            _, status, lat, lon = decoded
-            if fix_is_usable(status) and math.isfinite(lat) and math.isfinite(lon):
-                fix_lat.append(lat)
-                fix_lon.append(lon)
-        else:
-            ns, x, y, _ = _vector(data, 'geometry_msgs/msg/TwistStamped', 'twist')
-            vel_t.append(ns / 1e9)
+            if z != STATUS_NO_FIX and math.isfinite(x) and math.isfinite(y):
+                fix_lat.append(x)
+                fix_lon.append(y)
+        elif math.isfinite(x) and math.isfinite(y) and (not vel_t or ns > vel_t[-1]):
+            vel_t.append(ns)
             vel_e.append(x)
             vel_n.append(y)
     if not t_ns:
@@ -178,36 +185,48 @@ def report(bag: str, out_dir: str | None = None, *, orientation_topic: str = '/p
         lat, lon = np.frombuffer(fix_lat), np.frombuffer(fix_lon)
         result.track_source = fix_topic
     elif len(vel_t) > 1:
-        lat, lon = _dead_reckon(np.frombuffer(vel_t), np.frombuffer(vel_e),
-                                np.frombuffer(vel_n))
-        result.track_source = f'{velocity_topic} (dead-reckoned from 0, 0)'
+        params = run_parameters(reader)
+        vt = (np.frombuffer(vel_t, dtype=np.int64) - vel_t[0]) / 1e9
+        vel = np.stack([np.frombuffer(vel_e), np.frombuffer(vel_n), np.zeros(len(vt))], 1)
+        lat, lon = DeadReckoner(params['earth_radius'], params['initial_latitude'],
+                                params['initial_longitude']).track(vt, vel)
+        result.track_source = (f'{velocity_topic} (dead-reckoned from '
+                               f"{params['initial_latitude']:g}, "
+                               f"{params['initial_longitude']:g} deg)")
     if out_dir is None:
         out_dir = os.path.abspath(str(bag)).rstrip(os.sep) + '_report'
     result.plots = _plots(out_dir, t, x, y, z, tilt, lat, lon)
     return result
 
 
-def _vector(data: bytes, msg_type: str, field_name: str):
-    out = cdr.stamped_vector(data)
-    if out is None:
-        from rclpy.serialization import deserialize_message
-        from gyro_platform.bag.schemas import message_class
+def run_parameters(reader: BagReader) -> dict:
+    """Return the simulator parameters a bag stored in its metadata, else the defaults."""
+    text = reader.custom_data().get(PARAMETERS_KEY)
+    try:
+        values = yaml.safe_load(text) if text else {}
+        return validate_params({k: v for k, v in values.items() if k in CORE_BY_NAME})
+    except (yaml.YAMLError, AttributeError, ParameterError):
+        return validate_params({})
+
+
+def _decoded(data: bytes, layout: int, msg_type: str):
+    """(stamp ns, x, y, z) of one message, or None when it does not decode."""
+    status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout)
+    if status == DECODED:
+        return ns, x, y, z
+    if status != FOREIGN:
+        return None
+    from rclpy.serialization import deserialize_message   # heavy: foreign CDR only
+    try:
         m = deserialize_message(data, message_class(msg_type))
-        body = getattr(m, field_name)
-        v = body.linear if hasattr(body, 'linear') else body
-        out = (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, v.x, v.y, v.z)
-    return out
-
-
-def _dead_reckon(t, v_east, v_north, lat0=0.0, lon0=0.0):
-    """Latitude/longitude (deg) integrated from ENU velocity on a sphere (trapezoidal)."""
-    dt = np.diff(t)
-    dlat = 0.5 * (v_north[1:] + v_north[:-1]) * dt / EARTH_RADIUS
-    lat = np.radians(lat0) + np.concatenate([[0.0], np.cumsum(dlat)])
-    coslat = np.maximum(np.cos(lat), 1e-9)
-    rate = v_east / (EARTH_RADIUS * coslat)
-    lon = np.radians(lon0) + np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * dt)])
-    return np.degrees(lat), np.degrees(lon)
+    except Exception:  # noqa: BLE001 - rclpy raises bare RuntimeError-likes
+        return None
+    ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+    if layout == NAVSATFIX:
+        return ns, m.latitude, m.longitude, float(m.status.status)
+    body = m.vector if hasattr(m, 'vector') else (m.twist if hasattr(m, 'twist') else m.accel)
+    v = body.linear if hasattr(body, 'linear') else body
+    return ns, v.x, v.y, v.z
 
 
 def _plots(out_dir, t, x, y, z, tilt, lat, lon) -> list[str]:

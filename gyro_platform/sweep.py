@@ -73,8 +73,8 @@ def run(args) -> int:
         return _fail(f'{args.output} exists; not overwritten')
     params = {}
     if args.params:
-        from gyro_platform.replay import load_params_file
-        params = load_params_file(args.params)
+        from gyro_platform.config import core_params, load_params_file
+        params = core_params(load_params_file(args.params))
     params['system'] = args.system or params.get('system') or (
         'physical_pendulum' if args.parameter == TUNING_RATIO else 'schuler_pendulum')
     try:

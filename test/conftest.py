@@ -167,14 +167,18 @@ class RosHarness:
         with self._lock:
             return self.node.create_publisher(msg_type, topic, qos)
 
-    def collect(self, msg_type, topic: str, qos=None) -> 'Received':
-        """Subscribe (reliable, depth 1000 by default); messages are appended to the result."""
+    def collect(self, msg_type, topic: str, qos=None, raw: bool = False) -> 'Received':
+        """
+        Subscribe (reliable, depth 1000 by default); messages are appended to the result.
+
+        ``raw``: collect the serialized bytes as they arrived instead of messages.
+        """
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         received = Received()
         qos = qos or QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         with self._lock:
-            received.subscription = self.node.create_subscription(msg_type, topic,
-                                                                  received.append, qos)
+            received.subscription = self.node.create_subscription(
+                msg_type, topic, received.append, qos, raw=raw)
         return received
 
     def destroy(self, entity) -> None:

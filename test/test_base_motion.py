@@ -73,17 +73,24 @@ def test_acceleration_is_the_derivative_of_the_velocity(name):
 
 @pytest.mark.parametrize('name', SCENARIOS)
 def test_fixes_are_the_dead_reckoned_velocity(name):
+    """
+    The published fixes follow the velocity: φ' = v_n/R, L' = v_e/(R cos φ) (DOP853 oracle).
+
+    Sampled at 5 Hz (base_motion publishes at ``rate``, 200 Hz by default): the dead reckoner
+    integrates the samples' Hermite interpolant, 4th-order accurate in the sample interval.
+    """
     scenario = make_scenario(name, **OPTIONS[name])
     where = PositionSource(scenario)
-    fixes = np.array([where(t) for t in TIMES[:161]])  # non-decreasing times
+    times = np.arange(0.3, 1200.0, 0.2)
+    fixes = np.array([where(t) for t in times])
     r = scenario.earth_radius
 
     def rate(t, y):
         v = scenario.velocity(t)
         return [v[1] / r, v[0] / (r * math.cos(y[0]))]
     start = np.radians(fixes[0])
-    sol = solve_ivp(rate, (TIMES[0], TIMES[160]), start, method='DOP853', rtol=1e-12,
-                    atol=1e-15, t_eval=TIMES[:161], max_step=1.0)
+    sol = solve_ivp(rate, (times[0], times[-1]), start, method='DOP853', rtol=1e-12,
+                    atol=1e-15, t_eval=times, max_step=1.0)
     integrated = np.degrees(sol.y.T)
     np.testing.assert_allclose(fixes, integrated, rtol=0, atol=POSITION_TOL)
     if name != 'stationary':

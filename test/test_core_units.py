@@ -1,11 +1,13 @@
-"""Unit tests of the quaternion algebra, the interpolant and the input gate."""
+"""Unit tests of the quaternion algebra (kernel and reference), the interpolant and the gate."""
 import math
 
-from gyro_platform.core import quaternion as quat
-from gyro_platform.core.base_motion import derivative_at_last, HermiteInterval
-from gyro_platform.core.input_gate import GateLimits, InputGate
+from gyro_platform.core.gate import ACCELERATION, FIX, Gate, VELOCITY
+from gyro_platform.core.kernel import quaternion as kq
+from gyro_platform.core.kernel.layout import O_T
 import numpy as np
 import pytest
+from reference import quaternion as quat
+from reference.base_motion import derivative_at_last, HermiteInterval
 from scipy.spatial.transform import Rotation
 
 RNG = np.random.default_rng(3)
@@ -73,33 +75,75 @@ def test_hermite_interval_is_exact_for_cubics_and_lagrange_derivative_for_cubics
     assert np.allclose(derivative_at_last(times, [v(s) for s in times]), a(0.3), atol=1e-11)
 
 
+def test_kernel_quaternions_match_scipy():
+    """The kernels' scalar algebra: product, rotation vector, A v, swing-twist (1e-15)."""
+    for _ in range(50):
+        a, b = random_unit(), random_unit()
+        assert np.allclose(kq.multiply(*a, *b), quat.multiply(a, b), atol=1e-15)
+        phi = RNG.normal(size=3) * 0.7
+        assert np.allclose(kq.from_rotation_vector(*phi),
+                           Rotation.from_rotvec(phi).as_quat()[[3, 0, 1, 2]] * np.sign(
+                               math.cos(np.linalg.norm(phi) / 2)), atol=1e-15)
+        v = RNG.normal(size=3)
+        assert np.allclose(kq.rotate_to_instrument(*a, *v), quat.direction_cosines(a) @ v,
+                           atol=1e-14)
+        q = quat.canonical(a)
+        tilt = quat.tilt_angle(q)
+        assert np.allclose(kq.swing_twist(*q, tilt), quat.swing_twist(q), atol=1e-14)
+
+
+def ns(seconds: float) -> int:
+    return round(seconds * 1e9)
+
+
+def stamps(released) -> list[float]:
+    return [int(x) / 1e9 for x in released.ns[:released.count]]
+
+
 def test_gate_policy():
-    gate = InputGate(GateLimits(max_speed=100.0, max_acceleration=10.0, max_gap=1.0,
-                                reset_threshold=5.0))
-    assert len(gate.velocity(0.0, [1, 0, 0])) == 1
-    assert gate.velocity(0.0, [1, 0, 0]) == [] and gate.counters['rejected_duplicate'] == 1
-    assert gate.velocity(0.5, [float('nan'), 0, 0]) == []
-    assert gate.velocity(0.5, [200, 0, 0]) == [] and gate.counters['rejected_speed'] == 1
-    assert len(gate.velocity(0.5, [1, 0, 0])) == 1
-    assert gate.velocity(0.2, [1, 0, 0]) == [] and gate.counters['rejected_backwards'] == 1
-    gap = gate.velocity(3.0, [1, 0, 0])
-    assert gap[0].gap and gate.counters['gaps'] == 1
+    """The gate's rules, one event at a time, with the counters and what each releases."""
+    gate = Gate({}, {'max_speed': 100.0, 'max_acceleration': 10.0, 'max_gap': 1.0,
+                     'reset_threshold': 5.0, 'max_bridge': 50.0})
+    assert gate.push(VELOCITY, 0, 1, 0, 0).count == 1
+    dup = gate.push(VELOCITY, 0, 1, 0, 0)
+    assert dup.count == 0 and gate.counters['rejected_duplicate'] == 1
+    assert 'duplicate' in gate.last_rejection
+    assert gate.push(VELOCITY, ns(0.5), float('nan'), 0, 0).count == 0
+    assert gate.push(VELOCITY, ns(0.5), 200, 0, 0).count == 0
+    assert gate.counters['rejected_speed'] == 1 and 'above max_speed 100' in gate.last_rejection
+    assert gate.push(VELOCITY, ns(0.5), 1, 0, 0).count == 1
+    assert gate.push(VELOCITY, ns(0.2), 1, 0, 0).count == 0
+    assert gate.counters['rejected_backwards'] == 1
+    assert stamps(gate.push(VELOCITY, ns(3.0), 1, 0, 0)) == [3.0]
+    assert gate.counters['gaps'] == 1
     # Once accelerations flow, a velocity waits for its partner.
-    assert gate.acceleration(3.1, [0, 50, 0]) == []          # over the limit: rejected
+    assert gate.push(ACCELERATION, ns(3.1), 0, 50, 0).count == 0     # over the limit
     assert gate.counters['rejected_acceleration'] == 1
-    assert gate.acceleration(3.1, [0, 1, 0]) == []           # arrives first, waits
-    paired = gate.velocity(3.1, [1, 0.1, 0])
-    assert len(paired) == 1 and paired[0].acceleration[1] == 1.0
-    assert gate.velocity(3.2, [1, 0.2, 0]) == []             # held for its acceleration
-    gate.fix(3.2, 10.0, 20.0)
-    released = gate.acceleration(3.2, [0, 1, 0])
-    assert len(released) == 1 and released[0].position == (10.0, 20.0)
-    assert gate.velocity(3.3, [1, 0.3, 0]) == []
-    unpaired = gate.velocity(3.4, [1, 0.4, 0])               # the newer one releases it
-    assert [s.t for s in unpaired] == [3.3] and unpaired[0].acceleration is None
-    looped = gate.velocity(-10.0, [1, 0, 0])                 # a bag that loops
-    assert [s.t for s in looped] == [3.4] and gate.counters['resets'] == 1
-    last = gate.flush()                                      # end of input releases it
-    assert [s.t for s in last] == [-10.0] and last[0].reset
-    assert gate.flush() == []
-    assert gate.fix(0, float('nan'), 0) == [] and gate.counters['rejected_fix'] == 1
+    assert gate.push(ACCELERATION, ns(3.1), 0, 1, 0).count == 0      # arrives first, waits
+    assert stamps(gate.push(VELOCITY, ns(3.1), 1, 0.1, 0)) == [3.1]   # paired at once
+    assert gate.push(VELOCITY, ns(3.2), 1, 0.2, 0).count == 0        # held for its acceleration
+    assert gate.push(FIX, ns(3.2), 10.0, 20.0, 0).count == 0          # applies to the next sample
+    released = gate.push(ACCELERATION, ns(3.2), 0, 1, 0)
+    assert stamps(released) == [3.2]
+    assert gate.push(VELOCITY, ns(3.3), 1, 0.3, 0).count == 0
+    assert stamps(gate.push(VELOCITY, ns(3.4), 1, 0.4, 0)) == [3.3]   # the newer one releases it
+    assert gate.counters['unpaired'] == 1
+    assert gate.push(ACCELERATION, ns(3.3), 0, 1, 0).count == 0      # too late for its velocity
+    assert gate.counters['late_acceleration'] == 1
+    looped = gate.push(VELOCITY, ns(-10.0), 1, 0, 0)                 # a bag that loops
+    assert stamps(looped) == [3.4] and gate.counters['resets'] == 1
+    assert 'jumped back' in gate.last_rejection
+    last = gate.flush()                                              # end of input releases it
+    assert stamps(last) == [-10.0] and last.rows[0, O_T] == 0.0     # a new time origin
+    assert gate.flush().count == 0
+    jumped = gate.push(VELOCITY, ns(1e6), 1, 0, 0)                   # forward beyond max_bridge
+    assert gate.counters['resets'] == 2 and 'jumped forward' in gate.last_rejection
+    assert gate.flush().count == 1 and jumped.count == 0
+    assert gate.push(FIX, 0, float('nan'), 0, 0).count == 0
+    assert gate.push(FIX, 0, 89.95, 0, 0).count == 0                 # beyond the latitude limit
+    assert gate.counters['rejected_fix'] == 2
+    assert gate.push(FIX, 0, 10.0, 0, -1).count == 0                 # NavSatStatus NO_FIX
+    assert gate.counters['no_fix'] == 1
+    # accepted: 0, 0.5, 3.0, 3.1, 3.2, 3.3, 3.4, -10, 1e6; rejected: duplicate, NaN, speed,
+    # backwards, acceleration, two fixes
+    assert gate.counters['accepted'] == 9 and gate.rejected == 7

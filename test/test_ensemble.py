@@ -79,18 +79,18 @@ def test_bad_input():
 
 def test_members_across_chunks_and_failure():
     """
-    More members than one vectorised chunk (compiled.MEMBER_CHUNK).
+    More members than one vectorised chunk (batch.MEMBER_CHUNK).
 
     The padding is dropped and the members past the first chunk are still single runs; a failing
     member is named.
     """
-    from gyro_platform.core import compiled
+    from gyro_platform.core.kernel import batch
     t, vel, acc = circle(n=40)
-    m_count = compiled.MEMBER_CHUNK + 3
+    m_count = batch.MEMBER_CHUNK + 3
     err = np.random.default_rng(2).normal(0, 0.01, (m_count, 3))
     ens = simulate_ensemble({'max_step': 0.05}, t, vel, acc, initial_error=err, keep='tilt')
     assert ens.tilt.shape == (m_count, len(t)) and ens.max_tilt.shape == (m_count,)
-    for m in (0, compiled.MEMBER_CHUNK - 1, compiled.MEMBER_CHUNK, m_count - 1):
+    for m in (0, batch.MEMBER_CHUNK - 1, batch.MEMBER_CHUNK, m_count - 1):
         single = simulate({'max_step': 0.05, 'initial_error': err[m].tolist()}, t, vel, acc)
         assert np.max(np.abs(ens.tilt[m] - single.tilt)) <= AGREE
         assert abs(ens.final_tilt[m] - single.tilt[-1]) <= AGREE

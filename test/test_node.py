@@ -14,10 +14,10 @@ from conftest import REPO, wait_for
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped
 from gyro_platform import simulate
+from gyro_platform.config import core_params, NODE_PARAMETERS
 from gyro_platform.core.scenarios import make_scenario, sample_scenario
 from gyro_platform.ros.diagnostics import values_of
 from gyro_platform.ros.messages import msg_to_quaternion, seconds_to_stamp, stamp_to_seconds
-from gyro_platform.ros.params import core_params, NODE_PARAMETERS
 import numpy as np
 import pytest
 from rclpy.qos import qos_profile_sensor_data
@@ -231,7 +231,7 @@ def test_bad_input_is_rejected_counted_and_state_stays_sane(launch, io, ros):
     assert any('reset' in d.status[0].message for d in warned)
     assert node.stop() == 0
     log = node.stderr() + node.stdout()
-    assert 'simulation reset' in log and 'rejected' in log
+    assert 'simulation restarted' in log and 'rejected' in log
 
 
 @pytest.mark.parametrize('args, name', [

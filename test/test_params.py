@@ -4,12 +4,13 @@ import math
 import os
 
 from gyro_platform import ParameterError, simulate
-from gyro_platform.core.input_gate import GateLimits
-from gyro_platform.core.parameters import CORE_PARAMETERS, SYSTEMS
+from gyro_platform.config import core_params, gate_values, NODE_BY_NAME, NODE_NAME, \
+    NODE_PARAMETERS
+from gyro_platform.core.gate import gate_limits
+from gyro_platform.core.parameters import CORE_PARAMETERS, GATE_PARAMETERS, SYSTEMS
 from gyro_platform.core.scenarios import make_scenario, sample_scenario
-from gyro_platform.ros.node import GyroPlatformNode, NODE_NAME
-from gyro_platform.ros.params import (core_params, descriptor, gate_limits, NODE_BY_NAME,
-                                      NODE_PARAMETERS)
+from gyro_platform.ros.node import GyroPlatformNode
+from gyro_platform.ros.params import descriptor
 import numpy as np
 import pytest
 from rcl_interfaces.msg import ParameterType
@@ -53,7 +54,8 @@ def test_every_core_parameter_has_a_descriptor_with_unit_range_and_read_only():
 
 
 def test_node_defaults_are_the_gate_defaults():
-    assert gate_limits({s.name: s.default for s in NODE_PARAMETERS}) == GateLimits()
+    assert gate_limits(gate_values({s.name: s.default for s in NODE_PARAMETERS})) == \
+        {s.name: s.default for s in GATE_PARAMETERS}
 
 
 def test_one_params_file_per_system():

@@ -7,11 +7,11 @@ runs must hit it to round-off; where the run has truncation error, the error rat
 import math
 
 from gyro_platform import simulate, Simulator
-from gyro_platform.core import quaternion as quat
 import numpy as np
 from paths import (darboux_rate, derivatives, enu_basis, enu_inputs, lat_lon_deg,
                    rotation_vector_between, smooth_manoeuvre)
 import pytest
+from reference import quaternion as quat
 from scipy.integrate import solve_ivp
 from scipy.special import ellipj, ellipk
 

@@ -1,12 +1,12 @@
 """Cross-checks between forms and trihedra, the norm constraint, and parameter validation."""
 import math
 
-from gyro_platform import ParameterError, simulate, Simulator
-from gyro_platform.core import quaternion as quat
-from gyro_platform.core.earth import KinematicsError
+from gyro_platform import KinematicsError, ParameterError, simulate, Simulator
 import numpy as np
 from paths import smooth_manoeuvre
 import pytest
+from reference import quaternion as quat
+from reference import simulator as reference
 
 R = 6_371_000.0
 
@@ -36,7 +36,8 @@ def test_second_order_form_agrees_with_first_order_form(system, trihedron):
               **PERTURBED[system]}
     for max_step in (0.5, 0.25):
         second = simulate({**params, 'max_step': max_step}, t, vel, acc)
-        first = simulate({**params, 'max_step': max_step}, t, vel, acc, form='first_order')
+        first = reference.simulate({**params, 'max_step': max_step}, t, vel, acc,
+                                   form='first_order')
         diff = [quat.tilt_angle(quat.multiply(quat.conjugate(a), b)) +
                 abs(quat.swing_twist(quat.multiply(quat.conjugate(a), b))[2])
                 for a, b in zip(second.orientation, first.orientation)]
@@ -98,11 +99,11 @@ def test_unstabilised_second_order_form_drifts_in_darboux_trihedron():
     Without the projection the norm error of C(4.10) grows in the Darboux trihedron (χ = r0²/4 > 0)
     far beyond the stabilised one.
     """
-    from gyro_platform.core import dynamics as dyn
+    from reference import dynamics as dyn
     t, vel, acc = smooth_manoeuvre(6 * 3600, 1.0, seed=5, speed=250.0, turn=0.03)
     params = {'system': 'schuler_pendulum', 'reference_trihedron': 'darboux', 'max_step': 1.0,
               'initial_error': [1e-6, 0, 0]}
-    sim = Simulator(params, backend='numpy')
+    sim = reference.Simulator(params)
     sim.dynamics.project = lambda s, y, motion: 0.0   # switch the stabilisation off
     drift = []
     for i in range(len(t)):

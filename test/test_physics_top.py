@@ -2,8 +2,9 @@
 import math
 
 from gyro_platform import Simulator
-from gyro_platform.core.equations import absolute_rate
 import numpy as np
+from reference import simulator as reference
+from reference.equations import absolute_rate
 from scipy.integrate import quad, solve_ivp
 from scipy.optimize import brentq
 
@@ -37,7 +38,7 @@ def first_integral(lam, dlam):
 
 def nutation_period():
     """Period of u = cos θ from u'² = (1-u²)(e0 + βu) - (b - a'u)² (EQUATIONS.md §9 row 6)."""
-    sim = Simulator({**PARAMS, 'max_step': 0.01})
+    sim = reference.Simulator({**PARAMS, 'max_step': 0.01})
     y0 = initial_state(sim)
     lam, dlam = y0[:4], y0[4:8]
     p, q, r = absolute_rate(lam, dlam, sim.dynamics.kinematics(0.0, y0, _Rest())[0])
@@ -63,9 +64,10 @@ def nutation_period():
 
 
 def initial_state(sim):
-    """Return the state [Λ, Λ', ...] the simulator starts from at t = 0."""
+    """Return the state [Λ, Λ', ...] the parameters start from at t = 0 (the reference's)."""
     p = sim.params
-    return sim.dynamics.initial_state(0.0, 0.0, 0.0, _Rest(), np.array(p['initial_error']),
+    ref = reference.Simulator(p)
+    return ref.dynamics.initial_state(0.0, 0.0, 0.0, _Rest(), np.array(p['initial_error']),
                                       np.array(p['initial_error_rate']))
 
 

@@ -2,7 +2,8 @@
 from gyro_platform import simulate
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.cli import main
-from gyro_platform.replay import load_params_file, node_values, replay
+from gyro_platform.config import core_params, load_params_file, node_values
+from gyro_platform.replay import replay
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
@@ -49,7 +50,7 @@ def test_replay_equals_batch_simulate(foreign_bag, tmp_path):
     t = np.array([(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) / 1e9 for m in vel])
     v = np.array([[m.twist.linear.x, m.twist.linear.y, m.twist.linear.z] for m in vel])
     a = np.array([[m.accel.linear.x, m.accel.linear.y, m.accel.linear.z] for m in acc])
-    from gyro_platform.ros.params import core_params
+
     ref = simulate(core_params(values), t, v, a)
     out = list(BagReader(tmp_path / 'out').messages(['/platform/error', '/platform/tilt']))
     err = np.array([[m.quaternion.w, m.quaternion.x, m.quaternion.y, m.quaternion.z]

@@ -2,7 +2,7 @@
 The replay equals the live node.
 
 The same bag's velocity samples published to ``gyro_platform_node`` give the same outputs as
-``gyro-platform replay``, within 1e-12.
+``gyro-platform replay``: the same bytes, message by message.
 """
 import os
 import zlib
@@ -11,10 +11,12 @@ from conftest import node_matched, wait_for
 from geometry_msgs.msg import QuaternionStamped, TwistStamped, Vector3Stamped
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import BagWriter
-from gyro_platform.replay import load_params_file, replay
+from gyro_platform.config import load_params_file
+from gyro_platform.replay import replay
 import numpy as np
 import pytest
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
 
 N = 300
 PARAMS = """gyro_platform_node:
@@ -48,22 +50,12 @@ def velocity_bag(path):
     return path
 
 
-def as_rows(msgs):
-    rows = []
-    for m in msgs:
-        stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-        body = m.quaternion if hasattr(m, 'quaternion') else m.vector
-        comps = [body.x, body.y, body.z] + ([body.w] if hasattr(body, 'w') else [])
-        rows.append([stamp] + comps)
-    return rows
-
-
 def test_replay_equals_live_node(tmp_path, ros, launch):
     bag = velocity_bag(tmp_path / 'input')
     params = tmp_path / 'params.yaml'
     params.write_text(PARAMS)
 
-    outputs = {name: ros.collect(cls, name) for name, cls in (
+    outputs = {name: ros.collect(cls, name, raw=True) for name, cls in (
         ('/platform/orientation', QuaternionStamped), ('/platform/error', QuaternionStamped),
         ('/platform/tilt', Vector3Stamped))}
     pub = ros.publisher(TwistStamped, '/base/velocity', qos_profile_sensor_data)
@@ -90,17 +82,15 @@ def test_replay_equals_live_node(tmp_path, ros, launch):
 
     out = tmp_path / 'replayed'
     summary = replay(bag, out, load_params_file(params), progress=False)
-    assert summary.path == 'bulk'          # the automatic choice; the bulk path equals the node
+    assert summary.states == N
     replayed = {}
-    for topic, _, log_time, m in BagReader(out).messages(list(outputs)):
-        replayed.setdefault(topic, []).append(m)
-        assert log_time == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+    for topic, _, log_time, data in BagReader(out).raw_messages(list(outputs)):
+        replayed.setdefault(topic, []).append(data)
     for topic, live in outputs.items():
-        a, b = np.array(as_rows(live), dtype=object), np.array(as_rows(replayed[topic]),
-                                                               dtype=object)
-        assert a.shape == b.shape == (N, 5 if 'tilt' not in topic else 4), topic
-        assert list(a[:, 0]) == list(b[:, 0]), f'{topic}: stamps differ'
-        diff = np.abs(a[:, 1:].astype(float) - b[:, 1:].astype(float)).max()
-        assert diff <= 1e-12, f'{topic}: live and replay differ by {diff:g}'
+        assert len(live) == len(replayed[topic]) == N, topic
+        assert list(live) == replayed[topic], f'{topic}: live and replay bytes differ'
+    tilt = [deserialize_message(d, Vector3Stamped) for d in replayed['/platform/tilt']]
+    for (_, _, log_time, _), msg in zip(BagReader(out).raw_messages(['/platform/tilt']), tilt):
+        assert log_time == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
     # and it is not trivially zero: the platform did move
-    assert np.abs(np.array(as_rows(replayed['/platform/tilt']))[:, 1:].astype(float)).max() > 1e-5
+    assert max(abs(m.vector.x) + abs(m.vector.y) for m in tilt) > 1e-5

@@ -115,6 +115,18 @@ class BagReader:
         for file in self.files:
             check_complete(file)
 
+    def custom_data(self) -> dict[str, str]:
+        """Return the bag's ``custom_data`` (metadata.yaml), or {} (a single file, or none)."""
+        meta = os.path.join(self.path, 'metadata.yaml')
+        if not os.path.isfile(meta):
+            return {}
+        try:
+            with open(meta, encoding='utf-8') as f:
+                data = yaml.safe_load(f)['rosbag2_bagfile_information'].get('custom_data')
+        except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+            return {}
+        return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
+
     def raw_messages(self, topics: Iterable[str] | None = None
                      ) -> Iterator[tuple[str, str, int, bytes]]:
         """Yield ``(topic, type, log_time_ns, cdr_bytes)`` in file order."""

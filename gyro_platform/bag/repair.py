@@ -123,8 +123,8 @@ def _salvage(src: str, dst: str, result: FileRepair) -> None:
             result.stopped_at = f'{type(err).__name__} after byte {fin.tell()}'
         topics = [{'name': name, 'type': v[0], 'qos': v[2], 'type_hash': v[3],
                    'message_count': v[1]} for name, v in result.topics.items()]
-        info = bag_metadata('', [{'path': os.path.basename(dst), 'start_ns': result.start_ns,
-                                  'end_ns': result.end_ns, 'message_count': result.messages}],
+        info = bag_metadata([{'path': os.path.basename(dst), 'start_ns': result.start_ns,
+                              'end_ns': result.end_ns, 'message_count': result.messages}],
                             topics)
         writer.add_metadata('rosbag2', {'serialized_metadata': yaml.safe_dump(
             info, sort_keys=False)})
@@ -195,7 +195,6 @@ def repair_bag(path: str) -> list[FileRepair]:
                 entry = merged.setdefault(name, [msg_type, 0, qos, thash])
                 entry[1] += count
         info = bag_metadata(
-            os.path.basename(os.path.abspath(bag_dir)),
             [{'path': os.path.basename(r.path), 'start_ns': r.start_ns, 'end_ns': r.end_ns,
               'message_count': r.messages} for r in results],
             [{'name': n, 'type': v[0], 'qos': v[2], 'type_hash': v[3], 'message_count': v[1]}

@@ -3,19 +3,21 @@ Ensembles: M platforms over the same base motion, with per-member initial errors
 
 The base motion, the pivot's track and the reference kinematics at every RK4 stage do not depend
 on the platform's attitude, so they are computed once per block of samples and shared by all
-members (``compiled.track_block``); each member then only integrates its attitude
-(``compiled.members_block``, parallel over members).  Every member's numbers are those of a
+members (``kernel.batch.track_block``); each member then only integrates its attitude
+(``kernel.batch.members_block``, parallel over members).  Every member's numbers are those of a
 single :func:`gyro_platform.simulate` run with the member's parameters (tested).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gyro_platform.core import compiled
-from gyro_platform.core.dynamics import make_dynamics
-from gyro_platform.core.earth import Earth
+from gyro_platform.core.errors import kernel_error
+from gyro_platform.core.kernel import batch
+from gyro_platform.core.kernel.layout import (C_FORM, C_IDEAL, C_NEED_DARBOUX, C_SPIN_LAW,
+                                              C_TRIHEDRON, C_TWO_H, KIN_SIZE, make_config,
+                                              new_memory, STAGES)
 from gyro_platform.core.parameters import ParameterError, validate_params
-from gyro_platform.core.simulator import _checked_sample, _first_bad_sample
+from gyro_platform.core.simulator import sample_arrays
 from gyro_platform.core.systems import build_system
 import numpy as np
 
@@ -25,9 +27,9 @@ TRACK_PARAMETERS = ('earth_radius', 'gravity', 'earth_rate', 'initial_latitude',
                     'initial_longitude', 'max_step')
 # Configuration codes a group shares too: the track's kinematics depend on the first two, and
 # the vectorised member loop needs one form, spin law and ideal frame for all.
-SHARED_CODES = (compiled.C_TRI, compiled.C_NEED_D, compiled.C_FORM, compiled.C_SPIN,
-                compiled.C_IDEAL)
+SHARED_CODES = (C_TRIHEDRON, C_NEED_DARBOUX, C_FORM, C_SPIN_LAW, C_IDEAL)
 BLOCK_STEPS = 4096  # RK4 steps of kinematics kept at a time (4096 x 5 x 13 x 8 B = 2 MB)
+MAX_BLOCK_STEPS = 1 << 20  # a longer interval than BLOCK_STEPS grows the block up to this
 
 
 @dataclass
@@ -91,20 +93,11 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
     """
     if keep not in KEEP:
         raise ValueError(f"keep must be one of {', '.join(map(repr, KEEP))}, got {keep!r}")
-    t = np.ascontiguousarray(t, dtype=float)
-    vel = np.asarray(velocity_enu, dtype=float)
+    t, vel, acc, _ = sample_arrays(t, velocity_enu, acceleration_enu)
     n = t.shape[0]
-    if t.ndim != 1 or vel.shape != (n, 3) or n == 0:
-        raise ValueError(f't must be (N,) with N >= 1 and velocity_enu (N, 3); got {t.shape}, '
-                         f'{vel.shape}')
-    acc = None if acceleration_enu is None else np.asarray(acceleration_enu, dtype=float)
-    if acc is not None and acc.shape != (n, 3):
-        raise ValueError(f'acceleration_enu must be (N, 3), got {acc.shape}')
+    if n == 0:
+        raise ValueError('an ensemble needs at least one sample')
     members = _member_parameters(params, initial_error, initial_error_rate, overrides)
-    bad = _first_bad_sample(t, vel, acc, None)
-    if bad < n:
-        _checked_sample(t[bad], vel[bad], None if acc is None else acc[bad], None,
-                        t[bad - 1] if bad else None)
     cfgs = np.array([_config(p, i) for i, p in enumerate(members)])
     m_count = len(members)
     res = EnsembleResult(
@@ -121,10 +114,9 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
     for i, p in enumerate(members):
         key = tuple(p[name] for name in TRACK_PARAMETERS) + tuple(cfgs[i, SHARED_CODES])
         groups.setdefault(key, []).append(i)
-    vel2 = np.ascontiguousarray(vel[:, :2])
-    acc2 = np.zeros((1, 2)) if acc is None else np.ascontiguousarray(acc[:, :2])
+    acc_in = np.zeros((1, 3)) if acc is None else acc
     for g, index in enumerate(groups.values()):
-        _run_group(members[index[0]], cfgs, np.array(index), t, vel2, acc2, acc is not None,
+        _run_group(members[index[0]], cfgs, np.array(index), t, vel, acc_in, acc is not None,
                    keep, res, track_outputs=(g == 0))
     return res
 
@@ -164,14 +156,11 @@ def _member_parameters(params, initial_error, initial_error_rate, overrides) -> 
 
 
 def _config(p: dict, member: int) -> np.ndarray:
-    """Return the compiled configuration vector of one member's parameters."""
-    earth = Earth(p['earth_radius'], p['gravity'], p['earth_rate'])
+    """Return the configuration vector of one member's parameters."""
     try:
-        system = build_system(p, earth)
+        return make_config(build_system(p), p)
     except ParameterError as err:
         raise ParameterError(err.name, f'member {member}: {err}') from None
-    dynamics = make_dynamics(system, earth, p['reference_trihedron'], 'second_order')
-    return compiled.make_config(dynamics, p)
 
 
 def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, t, vel, acc, has_acc, keep, res,
@@ -180,14 +169,13 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, t, vel, acc, has_ac
     n = t.shape[0]
     cfg_g = np.ascontiguousarray(cfgs[index])
     track_cfg = cfg_g[0]
-    mem = compiled.new_memory(p)
-    tail = np.zeros(3)
-    kin = np.zeros((BLOCK_STEPS, compiled.STAGES, compiled.KIN_SIZE))
-    init_kin = np.zeros((1, 2, compiled.KIN_SIZE))
+    mem = new_memory()
+    kin = np.zeros((BLOCK_STEPS, STAGES, KIN_SIZE))
+    init_kin = np.zeros((2, KIN_SIZE))
     m_count = len(index)
     # structure of arrays in whole chunks of members, the member index innermost; the pad
     # members repeat member 0 (finite numbers) and are dropped at the end
-    chunk = compiled.MEMBER_CHUNK
+    chunk = batch.MEMBER_CHUNK
     chunks = -(-m_count // chunk)
     padded = np.concatenate([cfg_g, np.repeat(cfg_g[:1], chunks * chunk - m_count, 0)])
     cfg_t = np.ascontiguousarray(padded.reshape(chunks, chunk, -1).transpose(0, 2, 1))
@@ -205,23 +193,29 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, t, vel, acc, has_ac
     tilt = np.zeros((m_count, n)) if keep != 'summary' else dummy1
     done = 0
     while done < n:
-        info = np.zeros((min(n - done, BLOCK_STEPS), compiled.INFO_SIZE))
-        st, val, count, _ = compiled.track_block(track_cfg, mem, tail, t, vel, acc, has_acc,
-                                                 done, info.shape[0], kin, info, init_kin)
+        info = np.zeros((min(n - done, BLOCK_STEPS), batch.INFO_SIZE))
+        st, val, count, _ = batch.track_block(track_cfg, mem, t, vel, acc, has_acc, done,
+                                              info.shape[0], kin, info, init_kin)
         if st:
-            raise compiled.status_error(st, val, track_cfg)
-        if count == 0:
-            raise ValueError(f'sample interval at t={t[done]!r} s needs more than '
-                             f'{BLOCK_STEPS} steps of max_step; raise max_step')
-        compiled.members_block(padded, cfg_t, z, status, fail, kin, info, init_kin, done,
-                               count, keep_code, m_count, ori, err, tilt, ang, best, final)
+            raise kernel_error(int(st), float(val), t=t[done + count], velocity=vel[done + count],
+                               acceleration=acc[done + count] if has_acc else None)
+        if count == 0:  # one interval longer than the block: grow it
+            if val > MAX_BLOCK_STEPS:
+                raise ValueError(f'the sample interval ending at t={t[done]!r} s needs '
+                                 f'{int(val):,} RK4 steps of max_step, more than an ensemble '
+                                 f'takes ({MAX_BLOCK_STEPS:,}): raise max_step')
+            kin = np.zeros((int(val), STAGES, KIN_SIZE))
+            continue
+        batch.members_block(padded, cfg_t, z, status, fail, kin, info, init_kin, done, count,
+                            keep_code, m_count, ori, err, tilt, ang, best, final)
         if track_outputs:
-            res.latitude[done:done + count] = info[:count, compiled.I_LAT]
-            res.longitude[done:done + count] = info[:count, compiled.I_LON]
+            res.latitude[done:done + count] = info[:count, batch.I_LAT]
+            res.longitude[done:done + count] = info[:count, batch.I_LON]
         failed = np.flatnonzero(status.reshape(-1)[:m_count])
         if failed.size:
             m = failed[0]
-            cause = compiled.status_error(int(status.flat[m]), fail.flat[m], cfg_g[m])
+            cause = kernel_error(int(status.flat[m]), float(fail.flat[m]),
+                                 two_h=float(cfg_g[m, C_TWO_H]))
             raise ParameterError('angular_momentum', f'member {int(index[m])}: '
                                  + str(cause).split(': ', 1)[1])
         done += count

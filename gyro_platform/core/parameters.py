@@ -18,10 +18,13 @@ SYSTEMS = (
 REFERENCE_TRIHEDRA = ('azimuth_free', 'darboux', 'geographic')
 SPIN_LAWS = ('constant', 'darboux')
 
-# Earth model defaults (EQUATIONS.md §0; earth_rate = 0 is the papers' non-rotating sphere).
+# Earth model defaults (docs/physics.md; earth_rate = 0 is the papers' non-rotating sphere).
 EARTH_RADIUS = 6_371_000.0
 GRAVITY = 9.81
 EARTH_RATE = 7.292115e-5
+# tan φ and 1/cos φ are singular at the poles: the one latitude limit of the parameters, the
+# fixes the gate takes and the simulator's dead-reckoned track.
+LATITUDE_LIMIT_DEG = 89.9
 
 
 class ParameterError(ValueError):
@@ -41,7 +44,8 @@ class ParamSpec:
     """
     One parameter: its type, default, allowed range or choices, unit and meaning.
 
-    ``kind`` is one of ``'float'``, ``'int'``, ``'bool'``, ``'str'``, ``'vector3'``.
+    ``kind`` is one of ``'float'``, ``'int'``, ``'bool'``, ``'str'``, ``'frame'`` (a ROS
+    frame id: a non-empty string of printable characters without blanks), ``'vector3'``.
     ``low``/``high`` bound floats and ints (inclusive unless ``open_low``).  ``structural``
     parameters fix the model and are read-only in the node.
     """
@@ -67,6 +71,8 @@ class ParamSpec:
             return 'true or false'
         if self.kind == 'str':
             return 'a string'
+        if self.kind == 'frame':
+            return 'a non-empty frame id of printable characters without blanks'
         lo = '-inf' if self.low is None else f'{self.low:g}'
         hi = 'inf' if self.high is None else f'{self.high:g}'
         left = '(' if (self.open_low or self.low is None) else '['
@@ -78,6 +84,11 @@ class ParamSpec:
         err = ParameterError(self.name, f'got {value!r}, allowed: {self.allowed()}')
         if self.kind == 'str':
             if not isinstance(value, str) or (self.choices and value not in self.choices):
+                raise err
+            return value
+        if self.kind == 'frame':
+            if not (isinstance(value, str) and value and value.isprintable()
+                    and not any(c.isspace() for c in value)):
                 raise err
             return value
         if self.kind == 'bool':
@@ -112,7 +123,8 @@ class ParamSpec:
 _P = ParamSpec
 CORE_PARAMETERS: tuple[ParamSpec, ...] = (
     _P('system', 'str', 'schuler_pendulum', '-',
-       'Gyropendulum system (EQUATIONS.md §7).', choices=SYSTEMS, structural=True),
+       'Gyropendulum system (docs/physics.md, "The systems").', choices=SYSTEMS,
+       structural=True),
     _P('reference_trihedron', 'str', 'azimuth_free', '-',
        'Trihedron x0y0z0 the equations are integrated in: azimuth_free C(4.14), darboux '
        'C(2.3)-(2.4) or geographic east-north-up C(4.12)-(4.13). Changes no physical output.',
@@ -127,7 +139,7 @@ CORE_PARAMETERS: tuple[ParamSpec, ...] = (
        low=-1e-2, high=1e-2, structural=True),
     _P('initial_latitude', 'float', 0.0, 'deg',
        'Geodetic (= geocentric, on the sphere) latitude of the pivot at the first sample.',
-       low=-89.0, high=89.0, structural=True),
+       low=-LATITUDE_LIMIT_DEG, high=LATITUDE_LIMIT_DEG, structural=True),
     _P('initial_longitude', 'float', 0.0, 'deg',
        'Longitude of the pivot at the first sample.', low=-180.0, high=360.0, structural=True),
     _P('initial_error', 'vector3', (0.0, 0.0, 0.0), 'rad',
@@ -167,6 +179,28 @@ CORE_PARAMETERS: tuple[ParamSpec, ...] = (
 )
 
 CORE_BY_NAME = {spec.name: spec for spec in CORE_PARAMETERS}
+
+# The input gate's limits (gyro_platform.core.gate): the node's and the replay's alike.
+GATE_PARAMETERS: tuple[ParamSpec, ...] = (
+    _P('max_speed', 'float', 1000.0, 'm/s',
+       'A velocity sample faster than this is rejected (counted as rejected_speed).',
+       low=0.0, high=1e6, open_low=True, structural=True),
+    _P('max_acceleration', 'float', 200.0, 'm/s^2',
+       'An acceleration sample larger than this is rejected (rejected_acceleration).',
+       low=0.0, high=1e7, open_low=True, structural=True),
+    _P('max_gap', 'float', 1.0, 's',
+       'A step between accepted velocity samples longer than this is a gap: bridged by the '
+       'interpolated motion, counted and warned about.', low=0.0, high=1e9, open_low=True,
+       structural=True),
+    _P('max_bridge', 'float', 600.0, 's',
+       'A step forward longer than this is not integrated: the simulation restarts from its '
+       'initial conditions at the new sample (counted as a reset), so any stamp costs bounded '
+       'work.', low=0.0, high=1e6, open_low=True, structural=True),
+    _P('reset_threshold', 'float', 1.0, 's',
+       'A stamp that goes back by more than this (a looping bag) restarts the simulation with '
+       'a warning; smaller backward steps are rejected.', low=0.0, high=1e9, open_low=True,
+       structural=True),
+)
 
 
 def validate_params(params: dict | None) -> dict:

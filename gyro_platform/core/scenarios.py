@@ -9,13 +9,13 @@ Conventions (what the node and ``Simulator.step`` expect):
 * ``velocity(t)`` is the Earth-relative velocity of the pivot, ENU components (x east,
   y north, z up; REP 103), m/s.  On the sphere the up component is 0.
 * ``acceleration(t)`` is the plain time derivative of those three ENU components, m/s^2 (not
-  the Earth-frame derivative; EQUATIONS.md §6 gives the transport term between the two).
+  the Earth-frame derivative; docs/physics.md gives the transport term between the two).
 * ``position(t)`` is (latitude, longitude) in degrees on the sphere of radius ``earth_radius``.
   Scenarios with ``analytic_position`` give it in closed form; the others are dead-reckoned
-  with :class:`DeadReckoner` (RK4 of phi' = v_n/R, L' = v_e/(R cos phi)).
+  (:mod:`gyro_platform.core.dead_reckoning`, the simulator's own track integration).
 * Headings are ENU yaw: counter-clockwise from east, rad (REP 103), not compass bearings.
 
-Scenarios: ``stationary``, ``circle``, ``schuler_circulation`` (Zhbanov §5, EQUATIONS.md §8.6),
+Scenarios: ``stationary``, ``circle``, ``schuler_circulation`` (Zhbanov §5, docs/physics.md),
 ``ship`` (smooth zigzag with speed changes), ``aircraft`` (level cruise with coordinated turns).
 """
 from __future__ import annotations
@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from typing import Callable
 
+from gyro_platform.core.dead_reckoning import DeadReckoner
 from gyro_platform.core.parameters import EARTH_RADIUS, GRAVITY
 import numpy as np
 
@@ -62,7 +63,7 @@ class Scenario:
 
     def position(self, t: float) -> tuple[float, float]:
         """(latitude, longitude), deg; only for scenarios with ``analytic_position``."""
-        raise NotImplementedError(f'{self.name}: position is dead-reckoned, use DeadReckoner')
+        raise NotImplementedError(f'{self.name}: position is dead-reckoned (PositionSource)')
 
 
 class HeadingTrack(Scenario):
@@ -203,7 +204,7 @@ class SchulerCirculation(Scenario):
     """
     Circulation with the Schuler period about a point of the equator (Zhbanov §5).
 
-    Earth-fixed axes xi eta zeta of EQUATIONS.md §8.6: eta = polar axis, zeta through the centre
+    Zhbanov's Earth-fixed axes xi eta zeta: eta = polar axis, zeta through the centre
     (latitude 0, longitude ``center_longitude``), xi = eta x zeta (east at the centre).  The
     pivot direction is n1 = (rho cos q, rho sin q, sqrt(1 - rho^2)), Z(5.1), with q = nu t + phase
     and nu = sqrt(g/R), Z(5.3): a small circle of angular radius asin(rho), run once per Schuler
@@ -278,7 +279,7 @@ class SchulerCirculation(Scenario):
         v_enu, a_enu = axes @ v, axes @ a
         v_enu[2] = 0.0
         r = self.earth_radius
-        # d/dt of ENU components = Earth-frame derivative - transport rate x v (EQUATIONS.md §6).
+        # d/dt of ENU components = Earth-frame derivative - transport rate x v (docs/physics.md).
         omega_en = np.array([-v_enu[1] / r, v_enu[0] / r, v_enu[0] * math.tan(lat) / r])
         out = a_enu - np.cross(omega_en, v_enu)
         out[2] = 0.0
@@ -310,54 +311,24 @@ def make_scenario(name: str, **options) -> Scenario:
     return _FACTORIES[name](**options)
 
 
-class DeadReckoner:
-    """
-    Position on the sphere from a scenario's analytic velocity (RK4, fixed sub-steps).
-
-    phi' = v_n / R,  L' = v_e / (R cos phi)  (EQUATIONS.md §6).  ``advance(t)`` must be called
-    with non-decreasing t; each call integrates from the previous time in steps <= ``max_step``.
-    """
-
-    def __init__(self, scenario: Scenario, max_step: float = 0.05, t0: float = 0.0):
-        self.scenario = scenario
-        self.max_step = float(max_step)
-        self.t = float(t0)
-        self.y = np.radians([scenario.initial_latitude, scenario.initial_longitude])
-
-    def _rate(self, t, y):
-        v = self.scenario.velocity(t)
-        r = self.scenario.earth_radius
-        return np.array([v[1] / r, v[0] / (r * math.cos(y[0]))])
-
-    def advance(self, t: float) -> tuple[float, float]:
-        """(latitude, longitude) in deg at time t (s), t >= the previous call's t."""
-        if t < self.t:
-            raise ValueError(f'DeadReckoner: time went back from {self.t} to {t}')
-        n = max(1, math.ceil((t - self.t) / self.max_step - 1e-9)) if t > self.t else 0
-        h = (t - self.t) / n if n else 0.0
-        y, s = self.y, self.t
-        for _ in range(n):
-            k1 = self._rate(s, y)
-            k2 = self._rate(s + h / 2, y + h / 2 * k1)
-            k3 = self._rate(s + h / 2, y + h / 2 * k2)
-            k4 = self._rate(s + h, y + h * k3)
-            y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            s += h
-        self.y, self.t = y, float(t)
-        return math.degrees(y[0]), math.degrees(y[1])
-
-
 class PositionSource:
-    """``position(t)`` for any scenario: analytic where available, else dead-reckoned."""
+    """
+    ``position(t)`` for any scenario: analytic where available, else dead-reckoned.
 
-    def __init__(self, scenario: Scenario, t0: float = 0.0):
+    Dead reckoning (:class:`~gyro_platform.core.dead_reckoning.DeadReckoner`) takes the
+    scenario's velocity and acceleration at the times it is called with, which must increase.
+    """
+
+    def __init__(self, scenario: Scenario):
         self.scenario = scenario
-        self._reckoner = None if scenario.analytic_position else DeadReckoner(scenario, t0=t0)
+        self._reckoner = None if scenario.analytic_position else DeadReckoner(
+            scenario.earth_radius, scenario.initial_latitude, scenario.initial_longitude)
 
     def __call__(self, t: float) -> tuple[float, float]:
         if self._reckoner is None:
             return self.scenario.position(t)
-        return self._reckoner.advance(t)
+        return self._reckoner.advance(t, self.scenario.velocity(t),
+                                      self.scenario.acceleration(t))
 
 
 def sample_scenario(scenario: Scenario, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -368,12 +339,12 @@ def sample_scenario(scenario: Scenario, t: np.ndarray) -> dict[str, np.ndarray]:
     non-decreasing and start at >= 0.
     """
     t = np.asarray(t, dtype=float)
-    where = PositionSource(scenario)
-    pos = np.array([where(ti) for ti in t]).reshape(-1, 2)
-    return {
-        't': t,
-        'velocity': np.array([scenario.velocity(ti) for ti in t]).reshape(-1, 3),
-        'acceleration': np.array([scenario.acceleration(ti) for ti in t]).reshape(-1, 3),
-        'latitude': pos[:, 0],
-        'longitude': pos[:, 1],
-    }
+    vel = np.array([scenario.velocity(ti) for ti in t]).reshape(-1, 3)
+    acc = np.array([scenario.acceleration(ti) for ti in t]).reshape(-1, 3)
+    if scenario.analytic_position:
+        pos = np.array([scenario.position(ti) for ti in t]).reshape(-1, 2)
+        lat, lon = pos[:, 0], pos[:, 1]
+    else:
+        lat, lon = DeadReckoner(scenario.earth_radius, scenario.initial_latitude,
+                                scenario.initial_longitude).track(t, vel, acc)
+    return {'t': t, 'velocity': vel, 'acceleration': acc, 'latitude': lat, 'longitude': lon}

@@ -1,5 +1,5 @@
 """
-The gyropendulum systems of EQUATIONS.md §7 as constants of C(1.1): a, k, lm and the law for r.
+The gyropendulum systems as constants of C(1.1): a, k, lm and the law for r.
 
 C(1.1)  p' - a r q = M_x/k,   q' + a r p = M_y/k,   with C(1.7) for M_x, M_y.
 
@@ -14,13 +14,14 @@ C(1.1)  p' - a r q = M_x/k,   q' + a r p = M_y/k,   with C(1.7) for M_x, M_y.
 | lagrange_top | (I1-I3)/I1 | I1 | const | fixed laboratory frame, C(5.1)-(5.2) |
 | general | a | k = I1 | const or r0 (Darboux) | azimuth-free, or Darboux for r = r0 |
 
-The ideal motion is what the error quaternion is measured against (EQUATIONS.md §9).
+The ideal motion is what the error quaternion is measured against (docs/physics.md).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gyro_platform.core.earth import Earth
+import math
+
 from gyro_platform.core.parameters import ParameterError
 
 
@@ -73,7 +74,7 @@ def _triangle(i1: float, i3: float) -> None:
             f'2*I1 = {2.0 * i1!r} (allowed: 0 < polar_inertia <= 2*equatorial_inertia)')
 
 
-def build_system(p: dict, earth: Earth) -> SystemModel:
+def build_system(p: dict) -> SystemModel:
     """
     Make the :class:`SystemModel` for validated parameters ``p`` (see ``validate_params``).
 
@@ -85,7 +86,7 @@ def build_system(p: dict, earth: Earth) -> SystemModel:
     """
     system = p['system']
     lm = p['pendulosity']
-    R = earth.radius
+    R = p['earth_radius']
     if system == 'lagrange_top':
         # The centre of mass may be above the pivot (lm < 0): an upright top.
         i1 = _positive(p, 'equatorial_inertia', system)
@@ -131,3 +132,8 @@ def build_system(p: dict, earth: Earth) -> SystemModel:
     return SystemModel(system, p['gyroscopic_coefficient'], k, lm, law,
                        p['spin_rate'] if law == 'constant' else 0.0,
                        'darboux' if law == 'darboux' else 'azimuth_free')
+
+
+def schuler_period(params: dict) -> float:
+    """T_S = 2π √(R/g), s: 5063.48 s (84.39 min) for R = 6 371 000 m, g = 9.81 m/s²."""
+    return 2.0 * math.pi * math.sqrt(params['earth_radius'] / params['gravity'])

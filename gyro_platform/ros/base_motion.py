@@ -87,7 +87,7 @@ class BaseMotionNode(Node):
     """Publisher of one scenario; :meth:`run` paces and publishes until done or shut down."""
 
     def __init__(self):
-        super().__init__('base_motion')
+        super().__init__('base_motion', automatically_declare_parameters_from_overrides=True)
         self.values = declare_specs(self, BASE_MOTION_PARAMETERS)
         for name in unknown_overrides(self, BASE_MOTION_PARAMETERS):
             self.get_logger().warning(f"unknown parameter '{name}' ignored")

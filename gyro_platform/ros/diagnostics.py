@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from gyro_platform.core.gate import REJECTIONS
 
 NORM_ERROR_LIMIT = 1e-9  # |  |lambda| - 1 | before renormalisation; 1e-9 means a broken step
 STATUS_NAME = 'simulator'
@@ -28,9 +29,10 @@ REJECTION_REASONS = {
     'rejected_acceleration': 'acceleration above max_acceleration',
     'rejected_backwards': 'stamp went backwards',
     'rejected_duplicate': 'duplicate stamp',
-    'rejected_fix': 'fix not finite degrees',
-    'rejected_kinematics': 'simulator cannot take it: reference trihedron undefined',
+    'rejected_fix': 'fix not finite or beyond the latitude limit',
+    'rejected_kinematics': 'the simulator cannot take it (see last_rejection)',
 }
+assert tuple(REJECTION_REASONS) == REJECTIONS
 
 
 @dataclass
@@ -98,8 +100,8 @@ def assess(s: DiagnosticsSnapshot) -> tuple[int, str]:
     if s.delta('gaps') > 0:
         problems.append(f"{s.delta('gaps')} gap(s) longer than max_gap")
     if s.delta('resets') > 0:
-        problems.append(f"{s.delta('resets')} reset(s): time jumped back beyond "
-                        'reset_threshold')
+        problems.append(f"{s.delta('resets')} reset(s): the simulation restarted (time "
+                        'jumped back beyond reset_threshold or forward beyond max_bridge)')
     if problems:
         return DiagnosticStatus.WARN[0], 'bad input in the last period: ' + ', '.join(problems)
     return (DiagnosticStatus.OK[0],
@@ -130,7 +132,7 @@ def to_message(s: DiagnosticsSnapshot, stamp) -> DiagnosticArray:
     """
     level, message = assess(s)
     status = DiagnosticStatus(level=bytes([level]), name=f'{s.node_name}: {STATUS_NAME}',
-                              message=message, hardware_id=s.system)
+                              message=message, hardware_id=f'{s.system} {s.node_name}')
     pairs = [('input_rate_hz', f'{s.input_rate_hz:.3f}'), ('received', s.received_total)]
     pairs += [(k, int(v)) for k, v in s.counters.items()]
     pairs += [('rejected_total', s.rejected_total), ('published', s.published),

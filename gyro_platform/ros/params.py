@@ -19,61 +19,17 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from gyro_platform.core.input_gate import GateLimits
-from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError, ParamSpec
+from gyro_platform.config import BUILTIN_NAMES, NODE_PARAMETERS
+from gyro_platform.core.parameters import ParameterError, ParamSpec
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterException
-
-_P = ParamSpec
-_GATE = GateLimits()  # the gate's defaults are the node's: live and replay agree
-NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
-    _P('frame_id', 'str', 'enu', '-',
-       'header.frame_id of platform/orientation, platform/error and platform/tilt: the local '
-       'east-north-up frame at the pivot (REP 103).'),
-    _P('max_speed', 'float', _GATE.max_speed, 'm/s',
-       'A base/velocity sample faster than this is rejected (counted as rejected_speed).',
-       low=0.0, high=1e6, open_low=True, structural=True),
-    _P('max_acceleration', 'float', _GATE.max_acceleration, 'm/s^2',
-       'A base/acceleration sample larger than this is rejected (rejected_acceleration).',
-       low=0.0, high=1e7, open_low=True, structural=True),
-    _P('max_gap', 'float', _GATE.max_gap, 's',
-       'A time step between accepted samples longer than this is a gap: counted and warned '
-       'about (see the README for what the simulator does across it).',
-       low=0.0, high=1e9, open_low=True, structural=True),
-    _P('reset_threshold', 'float', _GATE.reset_threshold, 's',
-       'A stamp that goes back by more than this (a looping bag) resets the simulation with a '
-       'warning; smaller backward steps are rejected.', low=0.0, high=1e9, open_low=True,
-       structural=True),
-    _P('diagnostics_period', 'float', 1.0, 's',
-       'Period of /diagnostics, on the steady (wall) clock so it also runs under use_sim_time.',
-       low=0.01, high=3600.0, structural=True),
-    _P('input_depth', 'int', 1000, '-',
-       'History depth of the best-effort (sensor-data) input subscriptions: 1 s at 1 kHz, to '
-       'absorb scheduler stalls (100 ms and more seen on 2-core VMs).', low=1, high=100000,
-       structural=True),
-    _P('record', 'bool', False, '-',
-       'Record inputs and outputs into an MCAP rosbag2 bag (gyro_platform.bag.writer).',
-       structural=True),
-    _P('bag_path', 'str', '', '-',
-       "Bag directory to create (must not exist). '' = bags/gyro_platform_<YYYYmmdd-HHMMSS> "
-       'under the working directory.', structural=True),
-    _P('use_events_executor', 'bool', False, '-',
-       "Spin with rclpy's experimental EventsExecutor (about half to two thirds of the default "
-       "executor's CPU); the command-line flag --events-executor does the same.",
-       structural=True),
-)
-NODE_PARAMETERS: tuple[ParamSpec, ...] = CORE_PARAMETERS + NODE_OWN_PARAMETERS
-NODE_BY_NAME = {spec.name: spec for spec in NODE_PARAMETERS}
-CORE_NAMES = tuple(spec.name for spec in CORE_PARAMETERS)
-GATE_NAMES = ('max_speed', 'max_acceleration', 'max_gap', 'reset_threshold')
-# Parameters rclpy declares by itself; not "unknown" when they appear in a params file.
-BUILTIN_NAMES = ('use_sim_time', 'start_type_description_service')
 
 _ROS_TYPE = {
     'float': ParameterType.PARAMETER_DOUBLE,
     'int': ParameterType.PARAMETER_INTEGER,
     'bool': ParameterType.PARAMETER_BOOL,
     'str': ParameterType.PARAMETER_STRING,
+    'frame': ParameterType.PARAMETER_STRING,
     'vector3': ParameterType.PARAMETER_DOUBLE_ARRAY,
 }
 _BIG = sys.float_info.max
@@ -99,21 +55,6 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return desc
 
 
-def _override_value(node, name: str) -> tuple[bool, Any]:
-    """
-    Return the value given for ``name`` by --params-file / -p, if any.
-
-    rclpy keeps them per node.
-    """
-    overrides = getattr(node, '_parameter_overrides', {}) or {}
-    if name not in overrides:
-        return False, None
-    value = overrides[name].value
-    if hasattr(value, 'tolist'):  # rclpy hands arrays over as array.array
-        value = value.tolist()
-    return True, value
-
-
 def declare_node_parameters(node) -> dict[str, Any]:
     """Declare every row of :data:`NODE_PARAMETERS` on ``node``; return ``{name: value}``."""
     return declare_specs(node, NODE_PARAMETERS)
@@ -123,7 +64,10 @@ def declare_specs(node, specs) -> dict[str, Any]:
     """
     Declare each :class:`ParamSpec` of ``specs`` on ``node``; return ``{name: value}``.
 
-    Overrides are checked with ``spec.check`` first (ints accepted for floats).
+    The node must be created with ``automatically_declare_parameters_from_overrides=True``:
+    rclpy then declares every ``--params-file`` / ``-p`` value with its own type, which is
+    read here (public API), checked with ``spec.check`` (ints accepted for floats, one-line
+    errors), undeclared and declared again with the spec's descriptor and the checked value.
 
     Raises
     ------
@@ -133,10 +77,15 @@ def declare_specs(node, specs) -> dict[str, Any]:
     """
     values = {}
     for spec in specs:
-        given, raw = _override_value(node, spec.name)
-        value = spec.check(raw if given else spec.default)
+        given = node.has_parameter(spec.name)
+        raw = node.get_parameter(spec.name).value if given else spec.default
+        if hasattr(raw, 'tolist'):  # rclpy hands arrays over as array.array
+            raw = raw.tolist()
+        value = spec.check(raw)
         if spec.kind == 'vector3':
             value = [float(v) for v in value]
+        if given:
+            node.undeclare_parameter(spec.name)
         try:
             node.declare_parameter(spec.name, value, descriptor(spec), ignore_override=True)
         except ParameterException as err:  # should not happen after check(); keep one line
@@ -147,28 +96,6 @@ def declare_specs(node, specs) -> dict[str, Any]:
 
 def unknown_overrides(node, specs=NODE_PARAMETERS) -> list[str]:
     """Names given in a params file or with -p that the node does not know (likely typos)."""
-    overrides = getattr(node, '_parameter_overrides', {}) or {}
     known = {spec.name for spec in specs}
-    return sorted(n for n in overrides if n not in known and n not in BUILTIN_NAMES)
-
-
-def core_params(values: dict[str, Any]) -> dict[str, Any]:
-    """Return the dict for ``Simulator(params)``: the core rows of ``values``."""
-    return {name: values[name] for name in CORE_NAMES}
-
-
-def gate_limit_values(values: dict[str, Any]) -> dict[str, float]:
-    """``{max_speed, max_acceleration, max_gap, reset_threshold}`` of ``values``."""
-    return {name: float(values[name]) for name in GATE_NAMES}
-
-
-def gate_limits(values: dict[str, Any]) -> GateLimits:
-    """``GateLimits`` for the core's ``InputGate`` from the node's parameter values."""
-    return GateLimits(**gate_limit_values(values))
-
-
-def check_frame_id(value: Any) -> str | None:
-    """Reason why ``value`` is not a usable frame_id, or None when it is."""
-    if not isinstance(value, str) or not value or value != value.strip():
-        return "parameter 'frame_id': allowed: a non-empty string without surrounding blanks"
-    return None
+    return sorted(n for n in node.get_parameters_by_prefix('') if n not in known
+                  and n not in BUILTIN_NAMES and not n.startswith('qos_overrides.'))

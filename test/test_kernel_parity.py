@@ -1,13 +1,24 @@
-"""The compiled backend reproduces the numpy reference path (gyro_platform.core.compiled)."""
-import math
-import re
+"""
+The production kernels reproduce the numpy reference (test/reference) to round-off.
 
-from gyro_platform.core.earth import KinematicsError
-from gyro_platform.core.simulator import simulate, Simulator
+The reference is the package's first implementation: the matrix form of C(4.10) with numpy
+per-step RK4.  The kernels (gyro_platform.core.kernel) are scalar, compiled by numba or run
+as plain Python without it; both must agree with the reference to 1e-12 in every output.
+"""
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import zlib
+
+from gyro_platform import KinematicsError, simulate, Simulator
 import numpy as np
 import pytest
+from reference import simulator as reference
 
-AGREE = 1e-12  # max |compiled - numpy| over every output (rad, quaternion units, deg)
+AGREE = 1e-12  # max |kernel - reference| over every output (rad, quaternion units, deg)
 FIELDS = ('orientation', 'error', 'tilt', 'error_angles', 'latitude', 'longitude',
           'norm_error')
 
@@ -47,26 +58,25 @@ def assert_agree(a, b, tol=AGREE):
 
 @pytest.mark.parametrize('trihedron', ['azimuth_free', 'darboux', 'geographic'])
 @pytest.mark.parametrize('system,extra', CASES, ids=[c[0] for c in CASES])
-def test_compiled_matches_numpy(system, extra, trihedron):
-    seed = abs(hash((system, trihedron))) % 1000
+def test_kernel_matches_reference(system, extra, trihedron):
+    seed = zlib.crc32(f'{system} {trihedron}'.encode()) % 1000   # the same in every run
     t, vel, acc = manoeuvre(seed)
     params = dict(system=system, reference_trihedron=trihedron, initial_latitude=35.0,
                   initial_longitude=170.0, initial_error=[0.02, -0.01, 0.03],
                   initial_error_rate=[1e-4, -2e-4, 0.0], max_step=0.02, **extra)
     for a in (acc, None):  # given, and differentiated from the velocity samples
-        fast = simulate(params, t, vel, a, backend='compiled')
-        ref = simulate(params, t, vel, a, backend='numpy')
+        fast = simulate(params, t, vel, a)
+        ref = reference.simulate(params, t, vel, a)
         assert_agree(fast, ref)
         assert np.max(fast.tilt) > 1e-3  # the case is not trivially at rest
 
 
-def test_lagrange_top_matches_numpy():
+def test_lagrange_top_matches_reference():
     t, vel, acc = manoeuvre(7, n=400, dt=0.01)
     params = {'system': 'lagrange_top', 'equatorial_inertia': 2.0, 'polar_inertia': 1.0,
               'pendulosity': -0.5, 'spin_rate': 30.0, 'initial_error': [0.3, 0.1, 0.0],
               'max_step': 0.005}
-    assert_agree(simulate(params, t, vel, acc, backend='compiled'),
-                 simulate(params, t, vel, acc, backend='numpy'))
+    assert_agree(simulate(params, t, vel, acc), reference.simulate(params, t, vel, acc))
 
 
 def test_streaming_equals_batch_with_fixes():
@@ -76,11 +86,10 @@ def test_streaming_equals_batch_with_fixes():
     params = {'system': 'instrument_vertical', 'reference_trihedron': 'geographic',
               'initial_latitude': 35.0, 'initial_longitude': 170.0,
               'initial_error': [0.01, 0, 0]}
-    batch = simulate(params, t, vel, acc, pos, backend='compiled')
-    ref = simulate(params, t, vel, acc, pos, backend='numpy')
+    batch = simulate(params, t, vel, acc, pos)
+    ref = reference.simulate(params, t, vel, acc, pos)
     assert_agree(batch, ref)
-    sim = Simulator(params, backend='compiled')
-    assert sim.backend == 'compiled'
+    sim = Simulator(params)
     for i in range(len(t)):
         s = sim.step(t[i], vel[i].tolist(), acc[i], None if np.isnan(pos[i, 0]) else pos[i])
         assert np.array_equal(s.orientation, batch.orientation[i])
@@ -90,8 +99,8 @@ def test_streaming_equals_batch_with_fixes():
 
 
 def test_errors_match_reference_and_keep_state():
-    sims = [Simulator({'reference_trihedron': 'darboux', 'earth_rate': 0.0}, backend=b)
-            for b in ('compiled', 'numpy')]
+    params = {'reference_trihedron': 'darboux', 'earth_rate': 0.0}
+    sims = [Simulator(params), reference.Simulator(params)]
     for sim in sims:
         sim.step(0.0, [10.0, 0.0, 0.0])
         sim.step(0.1, [10.0, 0.0, 0.0])
@@ -113,15 +122,6 @@ def test_errors_match_reference_and_keep_state():
     assert sims[0].sample_count == sims[1].sample_count == 3
 
 
-def test_backend_choice():
-    assert Simulator({}, backend='numpy').backend == 'numpy'
-    assert Simulator({}, form='first_order').backend == 'numpy'
-    with pytest.raises(ValueError, match='second-order form only'):
-        Simulator({}, form='first_order', backend='compiled')
-    with pytest.raises(ValueError, match='backend must be one of'):
-        Simulator({}, backend='fortran')
-
-
 def test_batch_rejects_bad_samples_with_reference_messages():
     t, vel, acc = manoeuvre(4, n=20)
     cases = []
@@ -138,6 +138,53 @@ def test_batch_rejects_bad_samples_with_reference_messages():
     pos[3] = (90.5, 0.0)  # beyond the polar limit
     cases.append(((t, vel, acc, pos), 'position must be finite'))
     for args, message in cases:
-        for backend in ('compiled', 'numpy'):
+        for run in (simulate, reference.simulate):
             with pytest.raises(ValueError, match=message):
-                simulate({}, *args, backend=backend)
+                run({}, *args)
+
+
+_PLAIN_PYTHON = """
+import json, sys, warnings
+sys.modules['numba'] = None          # as if numba were not installed
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter('always')
+    import numpy as np
+    from gyro_platform import simulate, simulate_ensemble
+    args = json.loads(sys.stdin.read())
+    t, vel, acc = (np.array(args[k]) for k in ('t', 'vel', 'acc'))
+    res = simulate(args['params'], t, vel, acc)
+    ens = simulate_ensemble(args['params'], t, vel, acc,
+                            initial_error=[[1e-3, 0, 0], [0, 2e-3, 0]])
+print(json.dumps({'orientation': res.orientation.tolist(), 'tilt': res.tilt.tolist(),
+                  'final_tilt': ens.final_tilt.tolist(),
+                  'warnings': [str(w.message) for w in caught]}))
+"""
+
+
+@pytest.mark.parametrize('system,trihedron', [('schuler_pendulum', 'darboux'),
+                                              ('gyrohorizoncompass', 'azimuth_free')])
+def test_plain_python_kernels_without_numba(system, trihedron):
+    """
+    Without numba the same kernels run as plain Python, with one warning; the numbers agree.
+
+    The child process hides numba; its simulate() and simulate_ensemble() agree with the
+    compiled ones to 1e-12.
+    """
+    t, vel, acc = manoeuvre(11, n=30)
+    params = {'system': system, 'reference_trihedron': trihedron, 'initial_latitude': 20.0,
+              'initial_error': [0.01, 0.0, 0.0], 'max_step': 0.02}
+    env = dict(os.environ, PYTHONWARNINGS='default')
+    child = subprocess.run([sys.executable, '-c', _PLAIN_PYTHON], env=env, timeout=300,
+                           input=json.dumps({'t': t.tolist(), 'vel': vel.tolist(),
+                                             'acc': acc.tolist(), 'params': params}),
+                           capture_output=True, text=True, check=True)
+    got = json.loads(child.stdout)
+    numba_warnings = [w for w in got['warnings'] if 'numba is not importable' in w]
+    assert len(numba_warnings) == 1 and 'plain Python' in numba_warnings[0]
+    fast = simulate(params, t, vel, acc)
+    np.testing.assert_allclose(got['orientation'], fast.orientation, rtol=0, atol=AGREE)
+    np.testing.assert_allclose(got['tilt'], fast.tilt, rtol=0, atol=AGREE)
+    from gyro_platform import simulate_ensemble
+    ens = simulate_ensemble(params, t, vel, acc, initial_error=[[1e-3, 0, 0], [0, 2e-3, 0]])
+    np.testing.assert_allclose(got['final_tilt'], ens.final_tilt, rtol=0, atol=AGREE)
+    assert fast.tilt.max() > 1e-3

@@ -1,19 +1,23 @@
 """
-The bulk replay (compiled, chunk at a time) writes exactly what the reference replay writes.
+The replay (a chunk at a time) writes exactly what the node's path makes of the same messages.
 
-An input bag with every anomaly (NaN, duplicates, steps back, a loop that resets, gaps,
+An input bag with every anomaly (NaN, duplicates, steps back, a loop that restarts, gaps,
 missing accelerations, fixes with and without a fix, a big-endian message the compiled
 decoder hands to rclpy, a passthrough topic, an output topic in the input, frame_ids of many
-lengths, epoch-sized stamps) replayed both ways: the same messages in the same order, byte
-for byte; the same counters; the bulk output read by rosbags, mcap-ros2-support and mcap;
-its metadata.yaml equal to the reference's; and the output CDR equal to rclpy's.
+lengths, epoch-sized stamps) is replayed, and fed one message at a time through what the
+node does with a message (``Gate.push``, ``PlatformEncoder``): the same messages in the same
+order, byte for byte; the same counters; the replay's output read by rosbags,
+mcap-ros2-support and mcap; its metadata.yaml consistent; and its CDR equal to rclpy's.
 """
 import struct
 
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped
+from gyro_platform.bag.cdr import decode, DECODED, NAVSATFIX, PlatformEncoder, STAMPED_VECTOR
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import BagWriter
-from gyro_platform.replay import node_values, replay
+from gyro_platform.config import core_params, gate_values, node_values
+from gyro_platform.core.gate import ACCELERATION, FIX, Gate, VELOCITY
+from gyro_platform.replay import OUTPUT_TOPICS, replay
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
@@ -101,51 +105,88 @@ def anomaly_bag(path, rng):
     return path
 
 
+def one_message_at_a_time(bag, values):
+    """Run the node's path over the messages: decode, ``Gate.push``, encode; the messages out."""
+    gate = Gate(core_params(values), gate_values(values))
+    encoder = PlatformEncoder(values['frame_id'])
+    kinds = {'/base/velocity': (VELOCITY, STAMPED_VECTOR),
+             '/base/acceleration': (ACCELERATION, STAMPED_VECTOR), '/base/fix': (FIX, NAVSATFIX)}
+    types = ('geometry_msgs/msg/QuaternionStamped', 'geometry_msgs/msg/QuaternionStamped',
+             'geometry_msgs/msg/Vector3Stamped')
+    out = []
+
+    def emit(released):
+        for k in range(released.count):
+            ns = int(released.ns[k])
+            for which, topic in enumerate(OUTPUT_TOPICS):
+                out.append((topic, types[which], ns, encoder.encode(which, ns, released.rows[k])))
+
+    for topic, msg_type, log, data in BagReader(bag).raw_messages():
+        if topic in OUTPUT_TOPICS:
+            continue
+        out.append((topic, msg_type, log, data))
+        if topic not in kinds:
+            continue
+        kind, layout = kinds[topic]
+        status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout)
+        if status != DECODED:   # the big-endian twist: rclpy reads it
+            m = deserialize_message(data, TwistStamped)
+            ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            x, y, z = m.twist.linear.x, m.twist.linear.y, m.twist.linear.z
+        emit(gate.push(kind, ns, x, y, z))
+    emit(gate.flush())
+    return out, gate.counters
+
+
 @pytest.fixture(scope='module')
 def replays(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp('bulk')
+    tmp = tmp_path_factory.mktemp('replay')
     bag = anomaly_bag(tmp / 'input', np.random.default_rng(7))
     values = node_values(PARAMS)
-    ref = replay(bag, tmp / 'reference', values, progress=False, bulk=False)
-    bulk = replay(bag, tmp / 'bulk', values, progress=False)
-    return tmp, ref, bulk
+    summary = replay(bag, tmp / 'output', values, progress=False)
+    expected, counters = one_message_at_a_time(bag, values)
+    return tmp, summary, expected, counters
 
 
-def test_bulk_output_equals_reference_output(replays):
-    tmp, ref, bulk = replays
-    assert (ref.path, bulk.path) == ('reference', 'bulk')
-    assert bulk.counters == ref.counters
+def test_replay_equals_the_node_path(replays):
+    tmp, summary, expected, counters = replays
+    assert summary.counters == counters
     for key in ('rejected_nonfinite', 'rejected_speed', 'rejected_duplicate',
-                'rejected_backwards', 'gaps', 'resets', 'unpaired', 'accepted'):
-        assert ref.counters[key] > 0, key
-    assert (bulk.messages, bulk.input_samples, bulk.states) == \
-        (ref.messages, ref.input_samples, ref.states)
-    a = list(BagReader(tmp / 'reference').raw_messages())
-    b = list(BagReader(tmp / 'bulk').raw_messages())
-    assert len(a) == len(b) > 4 * N
-    assert a == b                     # topic, type, log time and CDR bytes, in order
+                'rejected_backwards', 'gaps', 'resets', 'unpaired', 'accepted', 'no_fix'):
+        assert counters[key] > 0, key
+    got = list(BagReader(tmp / 'output').raw_messages())
+    assert len(got) == len(expected) > 4 * N
+    assert got == expected            # topic, type, log time and CDR bytes, in order
+    assert summary.states == counters['accepted'] == sum(
+        1 for m in got if m[0] == '/platform/tilt')
 
 
-def test_bulk_bag_metadata_equals_reference(replays):
-    tmp, _, _ = replays
-    ref = yaml.safe_load((tmp / 'reference' / 'metadata.yaml').read_text())
-    got = yaml.safe_load((tmp / 'bulk' / 'metadata.yaml').read_text())
-    for info in (ref, got):
-        info['rosbag2_bagfile_information']['relative_file_paths'] = None
-        info['rosbag2_bagfile_information']['files'][0]['path'] = None
-    assert got == ref
+def test_replay_metadata(replays):
+    """metadata.yaml: the output's counts per topic, its name, the parameters it ran with."""
+    tmp, summary, expected, _ = replays
+    info = yaml.safe_load((tmp / 'output' / 'metadata.yaml').read_text())
+    info = info['rosbag2_bagfile_information']
+    assert info['relative_file_paths'] == ['output_0.mcap']
+    assert info['message_count'] == len(expected)
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in info['topics_with_message_count']}
+    assert counts['/platform/orientation'] == summary.states
+    assert counts['/notes'] == sum(1 for m in expected if m[0] == '/notes') > 0
+    params = yaml.safe_load(info['custom_data']['gyro_platform.parameters'])
+    assert params['initial_latitude'] == 30.0 and params['frame_id'] == FRAME
+    assert not (tmp / 'output.partial').exists()
 
 
-def test_bulk_bag_is_read_by_rosbags_mcap_ros2_and_mcap(replays):
-    tmp, _, bulk = replays
-    bag = tmp / 'bulk'
+def test_replay_bag_is_read_by_rosbags_mcap_ros2_and_mcap(replays):
+    tmp, bulk, _, _ = replays
+    bag = tmp / 'output'
     with Reader(bag) as reader:
         assert reader.message_count == bulk.messages - 4 + 3 * bulk.states   # 4: /platform/tilt
     with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as reader:
         tilt = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
                 if c.topic == '/platform/tilt']
     assert len(tilt) == bulk.states and tilt[0].header.frame_id == FRAME
-    with open(bag / 'bulk_0.mcap', 'rb') as f:
+    with open(bag / 'output_0.mcap', 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
         assert summary.statistics.message_count == reader_count(bag)
@@ -161,18 +202,18 @@ def reader_count(bag):
     return sum(t.count for t in BagReader(bag).info().topics.values())
 
 
-def test_bulk_output_cdr_is_rclpys(replays):
+def test_replay_output_cdr_is_rclpys(replays):
     """
     Check each output message: rclpy reads it, and serialize_message gives the same bytes.
 
     The bytes differ only in the header's alignment padding (uninitialised in rclpy, zero here).
     """
-    tmp, _, _ = replays
+    tmp, _, _, _ = replays
     pad = slice(16 + len(FRAME) + 1, 4 + ((16 + len(FRAME) + 1 - 4 + 7) & ~7))
     types = {'/platform/orientation': QuaternionStamped, '/platform/error': QuaternionStamped,
              '/platform/tilt': Vector3Stamped}
     seen = 0
-    for topic, _, log_time, data in BagReader(tmp / 'bulk').raw_messages(list(types)):
+    for topic, _, log_time, data in BagReader(tmp / 'output').raw_messages(list(types)):
         msg = deserialize_message(data, types[topic])
         again = bytearray(serialize_message(msg))
         again[pad] = bytes(pad.stop - pad.start)
@@ -180,12 +221,3 @@ def test_bulk_output_cdr_is_rclpys(replays):
         assert log_time == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         seen += 1
     assert seen > 3 * N // 2
-
-
-def test_bulk_can_be_required_or_refused(tmp_path, replays):
-    tmp, _, _ = replays
-    with pytest.raises(ValueError, match='bulk replay cannot be used: a simulator'):
-        replay(tmp / 'input', tmp_path / 'o', {}, progress=False, bulk=True,
-               simulator=object())
-    summary = replay(tmp / 'input', tmp_path / 'o2', {}, progress=False, bulk=False)
-    assert 'reference (per message): disabled' in summary.text()

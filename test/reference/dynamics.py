@@ -15,15 +15,15 @@ from __future__ import annotations
 
 import math
 
-from gyro_platform.core import quaternion as quat
-from gyro_platform.core.earth import absolute_motion, Earth, position_rates
-from gyro_platform.core.equations import (
-    absolute_rate, first_order_rates, gyrocompass_rates, project_rate, second_order_acceleration,
-)
 from gyro_platform.core.parameters import ParameterError
 from gyro_platform.core.systems import SystemModel
-from gyro_platform.core.trihedra import FIXED, Kinematics, reference_kinematics
 import numpy as np
+from reference import quaternion as quat
+from reference.earth import absolute_motion, Earth, position_rates
+from reference.equations import (
+    absolute_rate, first_order_rates, gyrocompass_rates, project_rate, second_order_acceleration,
+)
+from reference.trihedra import FIXED, Kinematics, reference_kinematics
 
 
 class SampleMotion:

@@ -7,13 +7,13 @@ kinematics C(1.6) and the moments C(1.7).
 Gyrohorizoncompass, C(2.1)-(2.2): p ≡ 0, q = λ4/(lm R), r = -M_x/λ4, λ4' = M_y.
 
 λ is the instrument trihedron xyz relative to the reference trihedron x0y0z0 (scalar first).
-The compiled twin of these functions is ``gyro_platform.core.compiled``.
+The production form of these functions is ``gyro_platform.core.kernel``.
 """
 from __future__ import annotations
 
-from gyro_platform.core import quaternion as quat
-from gyro_platform.core.trihedra import Kinematics
 import numpy as np
+from reference import quaternion as quat
+from reference.trihedra import Kinematics
 
 _EYE4 = np.eye(4)
 

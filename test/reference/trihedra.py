@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
-from gyro_platform.core.earth import AbsoluteMotion, Earth, KinematicsError
+from reference.earth import AbsoluteMotion, Earth, KinematicsError
 
 # Below this absolute speed (m/s) the Darboux trihedron (x0 ∥ V) is undefined.
 DARBOUX_MIN_SPEED = 1e-6

@@ -1,23 +1,25 @@
 """
-The compiled gate + simulator (core/gate_compiled.py) equals SimulationPipeline exactly.
+The input gate (core/gate.py, a kernel over event arrays) equals the reference gate exactly.
 
 Random event streams with every anomaly the gate knows (non-finite values, speeds and
 accelerations above the limits, also exactly at them, duplicates, small steps back, loops
-that reset, gaps, missing, early, late and repeated accelerations, fixes valid, invalid and
-polar) go message by message through the Python pipeline and in random batches through the
-compiled one: identical counters, identical released samples (same stamps, in order), and
-states within 1e-12.
+and forward jumps that restart, gaps, missing, early, late, repeated and unmatched
+accelerations, fixes valid, invalid, NO_FIX and polar) go message by message through the
+reference gate (test/reference/input_gate.py, plain Python) feeding the streaming Simulator,
+and in random batches through the production gate: identical counters, identical released
+samples (same stamps, in order), and states within 1e-12.
 """
-from gyro_platform.core import compiled
-from gyro_platform.core.gate_compiled import (ACCELERATION, CompiledPipeline, FIX, OTHER,
-                                              VELOCITY)
-from gyro_platform.core.input_gate import GateLimits
-from gyro_platform.core.pipeline import SimulationPipeline
-from gyro_platform.core.simulator import Simulator
+from dataclasses import asdict
+
+from gyro_platform.core.gate import ACCELERATION, FIX, Gate, OTHER, VELOCITY
+from gyro_platform.core.kernel import layout as o
 import numpy as np
 import pytest
+from reference.input_gate import GateLimits
+from reference.pipeline import SimulationPipeline
 
-LIMITS = GateLimits(max_speed=60.0, max_acceleration=5.0, max_gap=0.05, reset_threshold=0.5)
+LIMITS = GateLimits(max_speed=60.0, max_acceleration=5.0, max_gap=0.05, reset_threshold=0.5,
+                    max_bridge=3.0)
 TOL = 1e-12      # states: same kernel, same inputs -> expected bit-equal; 1e-12 allowed
 
 
@@ -45,7 +47,7 @@ def random_stream(rng, n=1500):
         elif r < 0.06:
             v = [36.0, 48.0, 0.0]                                  # |v| == 60 exactly
         elif r < 0.065:
-            v = [0.0, 0.0, 0.0]                                    # Darboux: no trihedron
+            v = [0.0, 0.0, 0.0]                                    # at rest
         with_acc = i >= pairing_from and rng.random() > 0.15
         acc_first = rng.random() < 0.3
         if rng.random() < 0.03:
@@ -71,56 +73,59 @@ def random_stream(rng, n=1500):
         if r < 0.03:
             add(FIX, ns, [10.0 + tt * 1e-4, 20.0, 0.0])
         elif r < 0.035:
-            add(FIX, ns, [float(rng.choice([95.0, np.nan])), 0.0, 0.0])   # rejected_fix
+            add(FIX, ns, [float(rng.choice([95.0, 89.95, np.nan])), 0.0, 0.0])  # rejected_fix
         elif r < 0.037:
-            add(FIX, ns, [89.95, 0.0, 0.0])                        # polar: kinematics
+            add(FIX, ns, [10.0, 20.0, -1.0])                       # NavSatStatus NO_FIX
+        elif r < 0.039:
+            add(FIX, ns, [89.89999, 0.0, 0.0])                     # next to the pole: the
+            #                                                        track crosses the limit
         if rng.random() < 0.01:
             add(OTHER, ns, [0.0, 0.0, 0.0])
+        if rng.random() < 0.003:                                   # accelerations that never
+            for j in range(70):                                    # meet their velocity
+                add(ACCELERATION, ns + 10**9 * 3600 + j, a)
         r = rng.random()
         if r < 0.02:
             add(VELOCITY, ns - int(rng.integers(1, 40)) * step, v)   # back <= 0.5 s
         elif r < 0.025:
-            ns -= int(rng.integers(60, 300)) * step                # loop: reset
+            ns -= int(rng.integers(60, 300)) * step                # loop: restart
+        elif r < 0.028:
+            ns += int(rng.integers(400, 900)) * step               # beyond max_bridge: restart
         elif r < 0.04:
             ns += int(rng.integers(6, 200)) * step                 # gap
         ns += step
     return kinds, stamps, vals
 
 
-def run_python(params, kinds, stamps, vals):
-    """Run SimulationPipeline message by message; output stamps as the node keeps them."""
+def run_reference(params, kinds, stamps, vals):
+    """Run the reference gate and the streaming simulator, message by message."""
     pipe = SimulationPipeline(params, LIMITS)
-    feed = {VELOCITY: pipe.velocity, ACCELERATION: pipe.acceleration}
-    node_stamps = {}
     states = []
     for kind, ns, v in zip(kinds, stamps, vals):
-        t = ns / 1_000_000_000
-        if kind == OTHER:
-            continue
-        if kind == FIX:
-            out = pipe.fix(t, v[0], v[1])
-        else:
-            if kind == VELOCITY:
-                node_stamps[t] = ns
-            out = feed[kind](t, v)
-        states += [(node_stamps.pop(s.t), s) for s in out]
-    states += [(node_stamps.pop(s.t), s) for s in pipe.flush()]
+        if kind == VELOCITY:
+            states += pipe.velocity(ns, v)
+        elif kind == ACCELERATION:
+            states += pipe.acceleration(ns, v)
+        elif kind == FIX:
+            states += pipe.fix(ns, v[0], v[1], v[2])
+    states += pipe.flush()
     return pipe.counters, states
 
 
-def run_compiled(params, kinds, stamps, vals, rng):
-    pipe = CompiledPipeline(Simulator(params), LIMITS)
+def run_gate(params, kinds, stamps, vals, rng):
+    """Run the production gate, fed in random batches."""
+    gate = Gate(params, asdict(LIMITS))
     kind = np.array(kinds, dtype=np.int8)
     ns = np.array(stamps, dtype=np.int64)
-    t = np.array([s / 1_000_000_000 for s in stamps])
     vals = np.array(vals)
     cuts = np.sort(rng.choice(np.arange(1, len(kind)), size=4, replace=False))
     rows = []
     for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(kind)]):
-        n, _, st_ns, st_out = pipe.feed(kind[lo:hi], ns[lo:hi], t[lo:hi], vals[lo:hi],
-                                        final=hi == len(kind))
-        rows += list(zip(st_ns.tolist(), st_out.copy()))
-    return pipe.counters, rows
+        released = gate.feed(kind[lo:hi], ns[lo:hi], vals[lo:hi])
+        rows += list(zip(released.ns.tolist(), released.rows.copy()))
+    released = gate.flush()
+    rows += list(zip(released.ns[:released.count].tolist(), released.rows[:released.count].copy()))
+    return gate.counters, rows
 
 
 @pytest.mark.parametrize('seed, params', [
@@ -129,20 +134,20 @@ def run_compiled(params, kinds, stamps, vals, rng):
     (3, {'reference_trihedron': 'geographic', 'max_step': 0.004,
          'initial_error': [0.0, 1e-4, -1e-4]}),
 ])
-def test_compiled_pipeline_equals_python_pipeline(seed, params):
+def test_gate_equals_reference_gate(seed, params):
     rng = np.random.default_rng(seed)
     stream = random_stream(rng)
-    py_counters, py_states = run_python(params, *stream)
-    c_counters, c_states = run_compiled(params, *stream, rng)
+    py_counters, py_states = run_reference(params, *stream)
+    c_counters, c_states = run_gate(params, *stream, rng)
     assert c_counters == py_counters
     # the stream really exercises the policy
     for key in ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
                 'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'gaps', 'resets',
-                'unpaired', 'late_acceleration', 'rejected_kinematics'):
+                'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix',
+                'rejected_kinematics'):
         assert py_counters[key] > 0, key
     assert len(c_states) == len(py_states) == py_counters['accepted']
     assert [ns for ns, _ in c_states] == [ns for ns, _ in py_states]
-    o = compiled
     ref = np.array([np.r_[s.t, s.orientation, s.error, s.tilt, s.error_angles, s.latitude,
                           s.longitude, s.norm_error, s.substeps, s.step] for _, s in py_states])
     got = np.array([row for _, row in c_states])

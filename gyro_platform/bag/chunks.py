@@ -1,0 +1,402 @@
+"""
+MCAP data sections a chunk at a time, for the replay: reading, decoding, building.
+
+* :func:`record_buffers` walks a file's data section in file order and yields each chunk's
+  decompressed records (zstd, lz4 or none; CRC checked) and runs of records outside chunks,
+  so memory is bounded by the chunk size;
+* :class:`ChunkDecoder` turns one buffer into event arrays (:func:`decode_records`), keeping
+  the Schema and Channel records it meets, counting messages of undeclared channels and
+  payloads that do not decode;
+* :func:`build_chunk` writes an output chunk: the input messages copied and the platform
+  messages of each state after the input message that released it, with the MessageIndex
+  records (:func:`message_indexes`).
+
+Record layout (MCAP): opcode (1 byte), body length (uint64 LE), body.  A Message body is
+channel id (uint16), sequence (uint32), log time, publish time (uint64), data.
+"""
+from __future__ import annotations
+
+import struct
+from typing import Callable, Iterator
+import zlib
+
+from gyro_platform.bag.cdr import (CORRUPT, decode_at, DECODED, FOREIGN, NAVSATFIX,
+                                   put_platform, put_u32, put_u64, STAMPED_VECTOR, u16, u64)
+from gyro_platform.bag.reader import BagReadError, MAGIC
+from gyro_platform.core.gate import ACCELERATION, FIX, OTHER, VELOCITY
+from gyro_platform.core.kernel.jit import jit, jit_inline
+import numpy as np
+
+OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX = 2, 3, 4, 5, 6, 7
+OP_DATA_END = 0x0F
+MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8        # opcode, length, channel, sequence, log, publish
+INDEX_HEAD = 1 + 8 + 2 + 4                  # opcode, length, channel, records byte length
+SKIP = -1                                   # channel kind: not read at all (else a gate kind)
+MAX_CHANNELS = 65536
+_RECORD_HEAD = struct.Struct('<BQ')
+_CHUNK_FIELDS = struct.Struct('<QQQI')     # start, end, uncompressed size, crc
+TOP_LEVEL_BATCH = 1 << 20                   # bytes of loose records handed over at once
+_ZSTD = []
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    if compression == '':
+        return data
+    if compression == 'zstd':
+        if not _ZSTD:
+            import zstandard
+            _ZSTD.append(zstandard.ZstdDecompressor())
+        return _ZSTD[0].decompress(data, max_output_size=size)
+    if compression == 'lz4':
+        import lz4.frame
+        return lz4.frame.decompress(data)
+    raise ValueError(f"unsupported chunk compression '{compression}'")
+
+
+def record_buffers(file: str) -> Iterator[bytes]:
+    """
+    Yield the records of ``file``'s data section in file order, in buffers (bytes).
+
+    Each chunk gives one buffer (its decompressed records); records outside chunks come in
+    buffers of about :data:`TOP_LEVEL_BATCH` bytes.  Raises :class:`BagReadError` (one line)
+    for anything corrupt.
+    """
+    try:
+        with open(file, 'rb', buffering=1 << 20) as f:
+            if f.read(len(MAGIC)) != MAGIC:
+                raise BagReadError(f'{file}: not an MCAP file (bad magic at the start)')
+            loose = bytearray()
+            while True:
+                head = f.read(9)
+                if len(head) < 9:
+                    raise EOFError('the data section ends inside a record')
+                op, length = _RECORD_HEAD.unpack(head)
+                if op == OP_CHUNK:
+                    if loose:
+                        yield bytes(loose)
+                        loose.clear()
+                    body = f.read(length)
+                    if len(body) != length:
+                        raise EOFError('a chunk runs past the end of the file')
+                    _, _, size, crc = _CHUNK_FIELDS.unpack_from(body, 0)
+                    (n,) = struct.unpack_from('<I', body, 28)
+                    compression = body[32:32 + n].decode()
+                    (records_len,) = struct.unpack_from('<Q', body, 32 + n)
+                    start = 40 + n
+                    data = _decompress(compression, body[start:start + records_len], size)
+                    if len(data) != size:
+                        raise ValueError(f'chunk decompressed to {len(data)} bytes, its '
+                                         f'header says {size}')
+                    if crc and zlib.crc32(data) != crc:
+                        raise ValueError('chunk CRC mismatch')
+                    yield data
+                elif op in (OP_MESSAGE, OP_SCHEMA, OP_CHANNEL):
+                    body = f.read(length)
+                    if len(body) != length:
+                        raise EOFError('a record runs past the end of the file')
+                    loose += head
+                    loose += body
+                    if len(loose) >= TOP_LEVEL_BATCH:
+                        yield bytes(loose)
+                        loose.clear()
+                elif op in (OP_DATA_END, OP_FOOTER):
+                    break
+                else:
+                    f.seek(length, 1)
+            if loose:
+                yield bytes(loose)
+    except BagReadError:
+        raise
+    except Exception as err:  # noqa: BLE001 - zstd, lz4, struct, EOF: all mean corrupt
+        raise BagReadError(f'{file}: corrupt MCAP data ({type(err).__name__}: {err}); try: '
+                           f'gyro-platform bag repair {file}') from None
+
+
+# =========================================================================== scanning
+@jit
+def scan_records(buf, start, end, op, off, length):
+    """
+    (opcode, offset, body length) of every record of buf[start:end]; returns (count, stop).
+
+    Stops early at a record that runs past ``end`` (the caller reports the damage) or when
+    the output arrays are full.
+    """
+    n = 0
+    o = start
+    cap = op.shape[0]
+    while o + 9 <= end and n < cap:
+        ln = u64(buf, o + 1)
+        if ln < 0 or o + 9 + ln > end:
+            break
+        op[n], off[n], length[n] = buf[o], o, ln
+        n += 1
+        o += 9 + ln
+    return n, o
+
+
+@jit
+def decode_records(buf, op, off, length, count, chan_kind, chan_layout, ev_rec, ev_chan,
+                   ev_log, ev_kind, ev_ns, ev_vals, ev_status):
+    """
+    Turn the Message records among records [0, count) into events; return their count.
+
+    chan_kind[channel id]: SKIP (not read), OTHER (copied), VELOCITY, ACCELERATION, FIX;
+    chan_layout[channel id]: the :mod:`gyro_platform.bag.cdr` layout to decode.  Per event:
+    the record index, channel, log time, kind, and for the gate's inputs the stamp and the
+    values with the decode status.  A Message record too short for its header is CORRUPT.
+    """
+    tmp8 = np.empty(8, dtype=np.uint8)
+    tmpf = tmp8.view(np.float64)
+    n = 0
+    for r in range(count):
+        if op[r] != OP_MESSAGE:
+            continue
+        o = off[r]
+        ev_rec[n] = r
+        ev_ns[n] = 0
+        ev_vals[n, 0], ev_vals[n, 1], ev_vals[n, 2] = 0.0, 0.0, 0.0
+        if length[r] < 22:
+            ev_chan[n], ev_log[n], ev_kind[n], ev_status[n] = -1, 0, OTHER, CORRUPT
+            n += 1
+            continue
+        cid = u16(buf, o + 9)
+        kind = chan_kind[cid]
+        if kind == SKIP:
+            continue
+        ev_chan[n], ev_log[n], ev_kind[n], ev_status[n] = cid, u64(buf, o + 15), kind, DECODED
+        if kind != OTHER:
+            st, ns, x, y, z = decode_at(buf, o + MESSAGE_HEAD, length[r] - 22,
+                                        chan_layout[cid], tmp8, tmpf)
+            ev_status[n], ev_ns[n] = st, ns
+            ev_vals[n, 0], ev_vals[n, 1], ev_vals[n, 2] = x, y, z
+        n += 1
+    return n
+
+
+class Events:
+    """One buffer's decoded messages: arrays of ``count`` events in file order."""
+
+    __slots__ = ('buf', 'off', 'length', 'count', 'rec', 'chan', 'log', 'kind', 'ns', 'vals',
+                 'status')
+
+
+def _string(buf: bytes, o: int) -> tuple[str, int]:
+    (n,) = struct.unpack_from('<I', buf, o)
+    if o + 4 + n > len(buf):
+        raise ValueError('a string runs past its record')
+    return bytes(buf[o + 4:o + 4 + n]).decode(), o + 4 + n
+
+
+class ChunkDecoder:
+    """
+    Buffers of records -> :class:`Events`, with the channels of one file.
+
+    Parameters
+    ----------
+    kinds
+        Topic -> (gate kind VELOCITY / ACCELERATION / FIX, cdr layout) for the gate's
+        inputs; other topics are copied (OTHER).
+    fallback
+        Gate kind -> function(CDR bytes) -> (stamp ns, x, y, z) or None, for payloads in
+        another encapsulation (FOREIGN): rclpy's deserializer.
+    file
+        For error messages.
+
+    ``topic_of`` maps channel ids to topics; ``unknown_channel`` counts messages whose
+    channel was never declared (not copied), ``undecodable`` counts per topic the gate inputs
+    whose payload does not decode (copied, not simulated), with ``first_undecodable`` = (topic,
+    log time) of the first.
+
+    """
+
+    def __init__(self, kinds: dict[str, tuple[int, int]], fallback: dict[int, Callable],
+                 file: str):
+        self.kinds = kinds
+        self.fallback = fallback
+        self.file = file
+        self.chan_kind = np.full(MAX_CHANNELS, SKIP, dtype=np.int8)
+        self.chan_layout = np.zeros(MAX_CHANNELS, dtype=np.int8)
+        self.topic_of: dict[int, str] = {}
+        self.schemas: dict[int, str] = {}
+        self.unknown_channel = 0
+        self.undecodable: dict[str, int] = {}
+        self.first_undecodable: tuple[str, int] | None = None
+
+    def _schema_or_channel(self, buf: bytes, off: int) -> None:
+        op = buf[off]
+        o = off + 9
+        if op == OP_SCHEMA:
+            (sid,) = struct.unpack_from('<H', buf, o)
+            name, _ = _string(buf, o + 2)
+            self.schemas[sid] = name
+            return
+        cid, _sid = struct.unpack_from('<HH', buf, o)
+        topic, o = _string(buf, o + 4)
+        encoding, o = _string(buf, o)
+        if encoding != 'cdr':
+            raise BagReadError(f'{self.file}: topic {topic} has message encoding '
+                               f"'{encoding}', only cdr is supported")
+        self.topic_of[cid] = topic
+        kind, layout = self.kinds.get(topic, (OTHER, 0))
+        self.chan_kind[cid], self.chan_layout[cid] = kind, layout
+
+    def decode(self, data: bytes) -> Events:
+        """Scan, register channels, decode; events of undeclared channels are counted."""
+        buf = np.frombuffer(data, dtype=np.uint8)
+        cap = len(data) // 9 + 1
+        op = np.empty(cap, dtype=np.uint8)
+        off = np.empty(cap, dtype=np.int64)
+        length = np.empty(cap, dtype=np.int64)
+        count, stop = scan_records(buf, 0, len(data), op, off, length)
+        if stop != len(data):
+            raise BagReadError(f'{self.file}: corrupt MCAP data (a record runs past the end '
+                               f'of its chunk); try: gyro-platform bag repair {self.file}')
+        op, off, length = op[:count], off[:count], length[:count]
+        try:
+            for r in np.flatnonzero((op == OP_SCHEMA) | (op == OP_CHANNEL)):
+                self._schema_or_channel(data, int(off[r]))
+        except (struct.error, ValueError) as err:
+            raise BagReadError(f'{self.file}: corrupt Schema or Channel record ({err}); try: '
+                               f'gyro-platform bag repair {self.file}') from None
+        ev = Events()
+        ev.buf, ev.off, ev.length = buf, off, length
+        n_msg = int(np.count_nonzero(op == OP_MESSAGE))
+        ev.rec, ev.chan, ev.log = (np.empty(n_msg, dtype=np.int64) for _ in range(3))
+        ev.kind, ev.status = np.empty(n_msg, dtype=np.int8), np.empty(n_msg, dtype=np.int8)
+        ev.ns, ev.vals = np.empty(n_msg, dtype=np.int64), np.empty((n_msg, 3))
+        declared = self.chan_kind != SKIP
+        self.unknown_channel += self._undeclared(buf, op, off, length, declared)
+        ev.count = decode_records(buf, op, off, length, count, self.chan_kind, self.chan_layout,
+                                  ev.rec, ev.chan, ev.log, ev.kind, ev.ns, ev.vals, ev.status)
+        for i in np.flatnonzero(ev.status[:ev.count] != DECODED):
+            self._fix_up(ev, int(i), data)
+        return ev
+
+    @staticmethod
+    def _undeclared(buf, op, off, length, declared) -> int:
+        msgs = np.flatnonzero((op == OP_MESSAGE) & (length >= 22))
+        if not msgs.size:
+            return 0
+        cids = buf[off[msgs] + 9].astype(np.int64) | (buf[off[msgs] + 10].astype(np.int64) << 8)
+        return int(np.count_nonzero(~declared[cids]))
+
+    def _fix_up(self, ev: Events, i: int, data: bytes) -> None:
+        """Decode an event the kernel did not: rclpy for FOREIGN, else count it undecodable."""
+        kind = int(ev.kind[i])
+        if ev.status[i] == FOREIGN and kind in self.fallback:
+            r = ev.rec[i]
+            start = int(ev.off[r]) + MESSAGE_HEAD
+            decoded = self.fallback[kind](data[start:start + int(ev.length[r]) - 22])
+            if decoded is not None:
+                ev.ns[i], ev.vals[i] = decoded[0], decoded[1:]
+                ev.status[i] = DECODED
+                return
+        ev.status[i] = CORRUPT
+        topic = self.topic_of.get(int(ev.chan[i]), '?')
+        self.undecodable[topic] = self.undecodable.get(topic, 0) + 1
+        if self.first_undecodable is None:
+            self.first_undecodable = (topic, int(ev.log[i]))
+        ev.kind[i] = OTHER      # copied as it is, not given to the gate
+
+
+# =========================================================================== writing
+@jit_inline
+def put_message_head(out, o, channel, log_time, data_len):
+    """Write a Message record's head (sequence 0, publish time = log time); its data offset."""
+    out[o] = OP_MESSAGE
+    put_u64(out, o + 1, 22 + data_len)
+    out[o + 9], out[o + 10] = channel & 0xFF, (channel >> 8) & 0xFF
+    put_u32(out, o + 11, 0)
+    put_u64(out, o + 15, log_time)
+    put_u64(out, o + 23, log_time)
+    return o + MESSAGE_HEAD
+
+
+@jit_inline
+def _note(idx_chan, idx_log, idx_off, m, channel, log_time, offset):
+    idx_chan[m], idx_log[m], idx_off[m] = channel, log_time, offset
+    return m + 1
+
+
+@jit
+def build_chunk(buf, off, length, ev_rec, ev_chan, ev_log, n_events, chan_out, st_event,
+                st_ns, st_out, n_states, out_channels, frame, out, idx_chan, idx_log, idx_off):
+    """
+    Build the output chunk's records in ``out``; return (bytes, message count).
+
+    Event i (input record ev_rec[i]) is copied when chan_out[ev_chan[i]] >= 0 (its channel
+    in the output); then come the platform messages of the states with st_event == i on
+    out_channels[which] (-1: not written), log time = the stamp; states with st_event ==
+    n_events come last.  idx_* get each message's channel, log time and offset.
+    """
+    tmp8 = np.empty(8, dtype=np.uint8)
+    tmpf = tmp8.view(np.float64)
+    values = np.empty(4)
+    o = 0
+    m = 0
+    k = 0
+    for i in range(n_events + 1):
+        if i < n_events and ev_chan[i] >= 0:
+            cid = chan_out[ev_chan[i]]
+            if cid >= 0:
+                r = ev_rec[i]
+                src = off[r] + MESSAGE_HEAD
+                data_len = length[r] - 22
+                m = _note(idx_chan, idx_log, idx_off, m, cid, ev_log[i], o)
+                o = put_message_head(out, o, cid, ev_log[i], data_len)
+                for j in range(data_len):
+                    out[o + j] = buf[src + j]
+                o += data_len
+        while k < n_states and st_event[k] == i:
+            ns = st_ns[k]
+            for which in range(out_channels.shape[0]):
+                cid = out_channels[which]
+                if cid < 0:
+                    continue
+                m = _note(idx_chan, idx_log, idx_off, m, cid, ns, o)
+                start = put_message_head(out, o, cid, ns, 0)
+                end = put_platform(out, start, ns, frame, st_out[k], which, values, tmp8, tmpf)
+                put_u64(out, o + 1, 22 + end - start)
+                o = end
+            k += 1
+    return o, m
+
+
+@jit
+def message_indexes(idx_chan, idx_log, idx_off, count, n_channels, out, offsets):
+    """
+    Write the MessageIndex records (channels in order of first appearance) into ``out``.
+
+    offsets[c] = offset of channel c's record in ``out`` (-1: no message).  Returns bytes.
+    """
+    counts = np.zeros(n_channels + 1, dtype=np.int64)
+    order = np.empty(n_channels + 1, dtype=np.int64)
+    n_order = 0
+    for i in range(count):
+        c = idx_chan[i]
+        if counts[c] == 0:
+            order[n_order] = c
+            n_order += 1
+        counts[c] += 1
+    starts = np.zeros(n_channels + 1, dtype=np.int64)
+    o = 0
+    for j in range(n_order):
+        c = order[j]
+        offsets[c] = o
+        out[o] = OP_MESSAGE_INDEX
+        put_u64(out, o + 1, 6 + 16 * counts[c])
+        out[o + 9], out[o + 10] = c & 0xFF, (c >> 8) & 0xFF
+        put_u32(out, o + 11, 16 * counts[c])
+        starts[c] = o + INDEX_HEAD
+        o += INDEX_HEAD + 16 * counts[c]
+    for i in range(count):
+        c = idx_chan[i]
+        put_u64(out, starts[c], idx_log[i])
+        put_u64(out, starts[c] + 8, idx_off[i])
+        starts[c] += 16
+    return o
+
+
+__all__ = ['ACCELERATION', 'ChunkDecoder', 'CORRUPT', 'DECODED', 'Events', 'FIX', 'NAVSATFIX',
+           'OTHER', 'STAMPED_VECTOR', 'VELOCITY', 'build_chunk', 'message_indexes',
+           'record_buffers']

@@ -1,0 +1,132 @@
+"""
+Every parameter the node takes, and ROS parameter files read without ROS.
+
+One table, :data:`NODE_PARAMETERS` = the simulator's (``CORE_PARAMETERS``) + the input gate's
+(``GATE_PARAMETERS``) + the node's own rows, feeds the node's ParameterDescriptors
+(``gyro_platform.ros.params``), the replay, the other commands and the README's tables.
+
+:func:`load_params_file` reads a ``config/*.yaml`` file as the node would: the blocks that
+apply to a node named ``gyro_platform_node`` (``/**`` first, then its own), unknown names
+reported and ignored, every value validated.
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from gyro_platform.core.parameters import (CORE_PARAMETERS, GATE_PARAMETERS, ParameterError,
+                                           ParamSpec)
+import yaml
+
+NODE_NAME = 'gyro_platform_node'
+_P = ParamSpec
+NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
+    _P('frame_id', 'frame', 'enu', '-',
+       'header.frame_id of platform/orientation, platform/error and platform/tilt: the local '
+       'east-north-up frame at the pivot (REP 103).'),
+    _P('diagnostics_period', 'float', 1.0, 's',
+       'Period of /diagnostics, on the steady (wall) clock so it also runs under use_sim_time.',
+       low=0.01, high=3600.0, structural=True),
+    _P('input_depth', 'int', 1000, '-',
+       'History depth of the best-effort (sensor-data) input subscriptions: 1 s at 1 kHz, to '
+       'absorb scheduler stalls (100 ms and more seen on 2-core VMs).', low=1, high=100000,
+       structural=True),
+    _P('record', 'bool', False, '-',
+       'Record inputs and outputs into an MCAP rosbag2 bag (gyro_platform.bag.writer).',
+       structural=True),
+    _P('bag_path', 'str', '', '-',
+       "Bag directory to create (must not exist). '' = bags/gyro_platform_<YYYYmmdd-HHMMSS> "
+       'under the working directory.', structural=True),
+    _P('use_events_executor', 'bool', False, '-',
+       "Spin with rclpy's experimental EventsExecutor (about half to two thirds of the default "
+       "executor's CPU); the command-line flag --events-executor does the same.",
+       structural=True),
+)
+NODE_PARAMETERS: tuple[ParamSpec, ...] = CORE_PARAMETERS + GATE_PARAMETERS + NODE_OWN_PARAMETERS
+NODE_BY_NAME = {spec.name: spec for spec in NODE_PARAMETERS}
+CORE_NAMES = tuple(spec.name for spec in CORE_PARAMETERS)
+GATE_NAMES = tuple(spec.name for spec in GATE_PARAMETERS)
+# Parameters rclpy declares by itself; not "unknown" when they appear in a params file.
+BUILTIN_NAMES = ('use_sim_time', 'start_type_description_service')
+
+
+def core_params(values: dict[str, Any]) -> dict[str, Any]:
+    """Pick the simulator's parameters (``Simulator(params)``) from the node's values."""
+    return {name: values[name] for name in CORE_NAMES}
+
+
+def gate_values(values: dict[str, Any]) -> dict[str, Any]:
+    """Pick the input gate's limits from the node's values."""
+    return {name: values[name] for name in GATE_NAMES}
+
+
+def node_values(params: dict | None, specs=NODE_PARAMETERS) -> dict:
+    """Every parameter value of ``specs``: ``params`` (validated) over the defaults."""
+    params = params or {}
+    return {spec.name: spec.check(params[spec.name] if spec.name in params else spec.default)
+            for spec in specs}
+
+
+def _ros_parameters(doc: Any, path: str, node_name: str) -> dict:
+    """Merge the ``ros__parameters`` blocks that apply to the node: ``/**`` first, then it."""
+    if doc is None:
+        raise ParameterError('params', f'{path}: the file is empty (expected '
+                                       f'{node_name}: {{ros__parameters: {{...}}}})')
+    if not isinstance(doc, dict):
+        raise ParameterError('params', f'{path}: not a ROS parameters file (top level is not a '
+                                       'mapping)')
+    blocks = []
+
+    def walk(node: dict, names: tuple) -> None:
+        for key, value in node.items():
+            if key == 'ros__parameters':
+                if not isinstance(value, dict):
+                    raise ParameterError('params', f"{path}: 'ros__parameters' under "
+                                         f"{'/'.join(names) or 'the top'} is not a mapping")
+                blocks.append((names, value))
+            elif isinstance(value, dict):
+                walk(value, names + (str(key),))
+    walk(doc, ())
+    if not blocks:
+        raise ParameterError('params', f'{path}: no ros__parameters block')
+    wildcard = [b for n, b in blocks if n and n[-1] in ('/**', '**')]
+    ours = [b for n, b in blocks if n and n[-1].strip('/') == node_name]
+    others = [b for n, b in blocks if b not in wildcard and b not in ours]
+    merged: dict = {}
+    for block in wildcard + (ours or (others if len(others) == 1 else [])):
+        merged.update(block)
+    return merged
+
+
+def load_params_file(path: str, specs=NODE_PARAMETERS, node_name: str = NODE_NAME) -> dict:
+    """
+    Parameter values from a ROS params file (``config/*.yaml`` format), validated.
+
+    Returns every row of ``specs`` (defaults filled in).  Unknown names are reported on
+    stderr and ignored, as the node does.
+
+    Raises
+    ------
+    ParameterError
+        For an unreadable, empty, binary or malformed file, or an invalid value (one line
+        naming the parameter).
+
+    """
+    try:
+        with open(path, encoding='utf-8') as f:
+            doc = yaml.safe_load(f)
+    except OSError as err:
+        raise ParameterError('params', f'cannot read {path}: {err.strerror or err}') from None
+    except UnicodeDecodeError:
+        raise ParameterError('params', f'{path}: not a text file (not UTF-8): expected a ROS '
+                                       'parameters YAML file') from None
+    except yaml.YAMLError as err:
+        first = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ParameterError('params', f'{path}: invalid YAML ({first})') from None
+    given = _ros_parameters(doc, str(path), node_name)
+    known = {spec.name for spec in specs}
+    unknown = sorted(str(k) for k in given if k not in known and k not in BUILTIN_NAMES)
+    if unknown:
+        print(f'gyro-platform: warning: {path}: unknown parameters ignored: '
+              f"{', '.join(unknown)}", file=sys.stderr)
+    return node_values(given, specs)

@@ -1,0 +1,366 @@
+"""
+The input gate: checks, orders and pairs base-motion messages, and feeds the simulator.
+
+The live node (one event at a time) and the replay (a chunk of events at a time) both run
+this one gate, so a replayed bag gives exactly what the node published.  Stamps are int64
+nanoseconds from the message to the output; the simulator integrates in seconds since the
+first sample after each (re)start, so epoch-sized stamps lose no precision.  Policy (the
+limits are the GATE_PARAMETERS of :mod:`gyro_platform.core.parameters`):
+
+* non-finite values, a speed above ``max_speed`` or an acceleration above ``max_acceleration``:
+  the message is rejected and counted;
+* a velocity stamp equal to the last one: rejected as a duplicate;
+* a stamp that goes back by at most ``reset_threshold``: rejected (late or out of order);
+* a stamp that goes back by more than ``reset_threshold`` (a bag that loops), or forward by
+  more than ``max_bridge``: the simulation restarts from its initial conditions at it
+  (``resets``), so no stamp costs more than ``max_bridge / max_step`` RK4 steps;
+* a step forward longer than ``max_gap``: bridged by the interpolated motion and counted;
+* a sample the simulator cannot take (a pole, the Darboux trihedron at rest): counted as
+  ``rejected_kinematics``, the state untouched;
+* a fix with status NO_FIX is ignored (``no_fix``); one not finite or beyond the latitude
+  limit is rejected (``rejected_fix``); a good one sets the position of the next sample.
+
+Pairing: an acceleration pairs with the velocity of the same stamp.  Once any acceleration has
+been seen, a velocity is held until its acceleration arrives, or released unpaired (counted)
+when a newer velocity arrives; an acceleration that arrives after its velocity went on is
+``late_acceleration``, one whose velocity never came within the last ACCEL_BUFFER
+accelerations is ``unmatched_acceleration``.
+"""
+from __future__ import annotations
+
+import math
+
+from gyro_platform.core.errors import kernel_message
+from gyro_platform.core.kernel.jit import jit, jit_inline
+from gyro_platform.core.kernel.layout import (LATITUDE_LIMIT_DEG, M_COUNT, M_ERRVAL, make_config,
+                                              MEM_SIZE, new_memory, OK, OUT_SIZE)
+from gyro_platform.core.kernel.step import checked_step, config_tuple
+from gyro_platform.core.parameters import GATE_PARAMETERS, validate_params
+from gyro_platform.core.systems import build_system
+import numpy as np
+
+# event kinds; FIX values are (latitude, longitude, NavSatStatus.status)
+OTHER, VELOCITY, ACCELERATION, FIX = 0, 1, 2, 3
+STATUS_NO_FIX = -1            # sensor_msgs/NavSatStatus.STATUS_NO_FIX: the fix is ignored
+NS_PER_S = 1_000_000_000
+ACCEL_BUFFER = 64             # accelerations waiting for their velocity
+
+COUNTERS = ('accepted', 'rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
+            'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'rejected_kinematics',
+            'gaps', 'resets', 'unpaired', 'late_acceleration', 'unmatched_acceleration',
+            'no_fix')
+(K_ACCEPTED, K_NONFINITE, K_SPEED, K_ACCELERATION, K_BACKWARDS, K_DUPLICATE, K_FIX,
+ K_KINEMATICS, K_GAPS, K_RESETS, K_UNPAIRED, K_LATE, K_UNMATCHED, K_NO_FIX) = range(14)
+REJECTIONS = ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
+              'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'rejected_kinematics')
+
+# ---- why the last message was refused (or the simulation restarted): G_WHY codes
+(WHY_NONE, WHY_NONFINITE_VELOCITY, WHY_NONFINITE_ACCELERATION, WHY_SPEED,
+ WHY_ACCELERATION) = range(5)
+WHY_BACKWARDS, WHY_DUPLICATE, WHY_FIX, WHY_KINEMATICS, WHY_LOOP, WHY_JUMP = range(5, 11)
+
+# ---- integer state
+(G_HAS_LAST, G_LAST_NS, G_PAIRING, G_PENDING, G_P_NS, G_P_RESET, G_HAS_FIX, G_N_ACC,
+ G_ORIGIN_NS, G_WHY, G_WHY_NS, G_WHY_STATUS, G_GAP_NS, G_RESET_NS, G_BRIDGE_NS) = range(15)
+G_COUNT = 16
+G_ACC_NS = G_COUNT + len(COUNTERS)
+G_SIZE = G_ACC_NS + ACCEL_BUFFER
+# ---- float state
+F_MAX_SPEED, F_MAX_ACCEL, F_P_V, F_FIX, F_WHY_VALUE, F_ACC = 0, 1, 2, 5, 7, 8
+F_SIZE = F_ACC + 3 * ACCEL_BUFFER
+
+
+# =========================================================================== the kernel
+@jit_inline
+def _refuse(gi, gf, counter, why, ns, value):
+    gi[G_COUNT + counter] += 1
+    gi[G_WHY], gi[G_WHY_NS], gf[F_WHY_VALUE] = why, ns, value
+
+
+@jit_inline
+def _release(cfg, mem, gi, gf, ns, ve, vn, vu, has_a, ae, an, au, reset, event, out,
+             st_event, st_ns, st_out, k):
+    """Give one sample to the simulator; its state goes to row k.  Returns the state count."""
+    has_pos = gi[G_HAS_FIX] != 0
+    gi[G_HAS_FIX] = 0
+    if reset:
+        for j in range(MEM_SIZE):
+            mem[j] = 0.0
+    if mem[M_COUNT] == 0.0:  # the first sample after a (re)start: the time origin
+        gi[G_ORIGIN_NS] = ns
+    t = (ns - gi[G_ORIGIN_NS]) / 1e9
+    st = checked_step(cfg, mem, t, ve, vn, vu, has_a, ae, an, au, has_pos, gf[F_FIX],
+                      gf[F_FIX + 1], out)
+    if st != OK:
+        _refuse(gi, gf, K_KINEMATICS, WHY_KINEMATICS, ns, mem[M_ERRVAL])
+        gi[G_WHY_STATUS] = st
+        return k
+    gi[G_COUNT + K_ACCEPTED] += 1
+    st_event[k], st_ns[k] = event, ns
+    for j in range(OUT_SIZE):
+        st_out[k, j] = out[j]
+    return k + 1
+
+
+@jit_inline
+def _release_pending(cfg, mem, gi, gf, has_a, ae, an, au, event, out, st_event, st_ns,
+                     st_out, k):
+    """Release the held velocity, paired with (ae, an, au) or unpaired (counted)."""
+    if gi[G_PENDING] == 0:
+        return k
+    gi[G_PENDING] = 0
+    if not has_a:
+        gi[G_COUNT + K_UNPAIRED] += 1
+    return _release(cfg, mem, gi, gf, gi[G_P_NS], gf[F_P_V], gf[F_P_V + 1], gf[F_P_V + 2],
+                    has_a, ae, an, au, gi[G_P_RESET] != 0, event, out, st_event, st_ns, st_out,
+                    k)
+
+
+@jit_inline
+def _drop_acceleration(gi, gf, j):
+    """Remove buffered acceleration j; the others keep their arrival order."""
+    n_acc = gi[G_N_ACC]
+    for i in range(j, n_acc - 1):
+        gi[G_ACC_NS + i] = gi[G_ACC_NS + i + 1]
+        for q in range(3):
+            gf[F_ACC + 3 * i + q] = gf[F_ACC + 3 * i + 3 + q]
+    gi[G_N_ACC] = n_acc - 1
+
+
+@jit_inline
+def _restart(gi, gf, why, ns, seconds):
+    gi[G_COUNT + K_RESETS] += 1
+    gi[G_N_ACC] = 0
+    gi[G_WHY], gi[G_WHY_NS], gf[F_WHY_VALUE] = why, ns, seconds
+
+
+@jit
+def run_events(cfg_vec, mem, gi, gf, kind, ns, vals, count, final, st_event, st_ns, st_out):
+    """
+    Events [0, count) through the gate and the simulator; ``final``: flush at the end.
+
+    State k released while handling event i gets st_event[k] = i (count for the final
+    flush), st_ns[k] its stamp (ns) and st_out[k] the simulator's output vector.  The st_*
+    arrays need 2 * count + 1 rows.  Returns the number of states.
+    """
+    cfg = config_tuple(cfg_vec)
+    out = np.empty(OUT_SIZE)
+    k = 0
+    for i in range(count):
+        kd = kind[i]
+        s = ns[i]
+        x, y, z = vals[i, 0], vals[i, 1], vals[i, 2]
+        if kd == VELOCITY:
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+                _refuse(gi, gf, K_NONFINITE, WHY_NONFINITE_VELOCITY, s, 0.0)
+                continue
+            speed = math.sqrt(x * x + y * y + z * z)
+            if speed > gf[F_MAX_SPEED]:
+                _refuse(gi, gf, K_SPEED, WHY_SPEED, s, speed)
+                continue
+            reset = False
+            if gi[G_HAS_LAST] != 0:
+                d = s - gi[G_LAST_NS]
+                if d == 0:
+                    _refuse(gi, gf, K_DUPLICATE, WHY_DUPLICATE, s, 0.0)
+                    continue
+                if d < 0 and -d <= gi[G_RESET_NS]:
+                    _refuse(gi, gf, K_BACKWARDS, WHY_BACKWARDS, s, -d / 1e9)
+                    continue
+                if d < 0 or d > gi[G_BRIDGE_NS]:
+                    k = _release_pending(cfg, mem, gi, gf, False, 0.0, 0.0, 0.0, i, out,
+                                         st_event, st_ns, st_out, k)
+                    _restart(gi, gf, WHY_LOOP if d < 0 else WHY_JUMP, s, abs(d) / 1e9)
+                    reset = True
+                elif d > gi[G_GAP_NS]:
+                    gi[G_COUNT + K_GAPS] += 1
+            k = _release_pending(cfg, mem, gi, gf, False, 0.0, 0.0, 0.0, i, out, st_event,
+                                 st_ns, st_out, k)
+            gi[G_LAST_NS], gi[G_HAS_LAST] = s, 1
+            found = -1
+            for j in range(gi[G_N_ACC]):
+                if gi[G_ACC_NS + j] == s:
+                    found = j
+                    break
+            if found >= 0:
+                a = F_ACC + 3 * found
+                ae, an, au = gf[a], gf[a + 1], gf[a + 2]
+                _drop_acceleration(gi, gf, found)
+                k = _release(cfg, mem, gi, gf, s, x, y, z, True, ae, an, au, reset, i, out,
+                             st_event, st_ns, st_out, k)
+            elif gi[G_PAIRING] != 0:
+                gi[G_PENDING], gi[G_P_NS], gi[G_P_RESET] = 1, s, 1 if reset else 0
+                gf[F_P_V], gf[F_P_V + 1], gf[F_P_V + 2] = x, y, z
+            else:
+                k = _release(cfg, mem, gi, gf, s, x, y, z, False, 0.0, 0.0, 0.0, reset, i, out,
+                             st_event, st_ns, st_out, k)
+        elif kd == ACCELERATION:
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+                _refuse(gi, gf, K_NONFINITE, WHY_NONFINITE_ACCELERATION, s, 0.0)
+                continue
+            size = math.sqrt(x * x + y * y + z * z)
+            if size > gf[F_MAX_ACCEL]:
+                _refuse(gi, gf, K_ACCELERATION, WHY_ACCELERATION, s, size)
+                continue
+            gi[G_PAIRING] = 1
+            if gi[G_PENDING] != 0 and gi[G_P_NS] == s:
+                k = _release_pending(cfg, mem, gi, gf, True, x, y, z, i, out, st_event, st_ns,
+                                     st_out, k)
+                continue
+            if gi[G_HAS_LAST] != 0 and s <= gi[G_LAST_NS]:
+                gi[G_COUNT + K_LATE] += 1   # its velocity has gone on without it
+                continue
+            n_acc = gi[G_N_ACC]
+            slot = n_acc
+            for j in range(n_acc):
+                if gi[G_ACC_NS + j] == s:   # the same stamp again: the newer value
+                    slot = j
+                    break
+            if slot == ACCEL_BUFFER:        # full: drop the oldest
+                gi[G_COUNT + K_UNMATCHED] += 1
+                _drop_acceleration(gi, gf, 0)
+                slot = n_acc - 1
+            gi[G_N_ACC] = max(gi[G_N_ACC], slot + 1)
+            gi[G_ACC_NS + slot] = s
+            gf[F_ACC + 3 * slot], gf[F_ACC + 3 * slot + 1], gf[F_ACC + 3 * slot + 2] = x, y, z
+        elif kd == FIX:
+            if z == STATUS_NO_FIX:
+                gi[G_COUNT + K_NO_FIX] += 1
+                continue
+            if not (math.isfinite(y) and abs(x) <= LATITUDE_LIMIT_DEG):
+                _refuse(gi, gf, K_FIX, WHY_FIX, s, x)
+                continue
+            gi[G_HAS_FIX] = 1
+            gf[F_FIX], gf[F_FIX + 1] = x, y
+    if final:
+        k = _release_pending(cfg, mem, gi, gf, False, 0.0, 0.0, 0.0, count, out, st_event,
+                             st_ns, st_out, k)
+    return k
+
+
+# =========================================================================== Python side
+class Released:
+    """
+    The states a batch of events released: ``count`` rows of views.
+
+    ``event`` (int64) the index of the event that released each (the batch's length for the
+    final flush), ``ns`` (int64) its stamp, ``rows`` (count, OUT_SIZE) the simulator's
+    output vectors (``gyro_platform.core.kernel.layout.O_*``).
+    """
+
+    __slots__ = ('count', 'event', 'ns', 'rows')
+
+    def __init__(self, count, event, ns, rows):
+        self.count, self.event, self.ns, self.rows = count, event, ns, rows
+
+
+def gate_limits(values: dict | None = None) -> dict:
+    """Return the gate's limits of parameter values (GATE_PARAMETERS; defaults filled in)."""
+    values = values or {}
+    return {spec.name: spec.check(values.get(spec.name, spec.default))
+            for spec in GATE_PARAMETERS}
+
+
+class Gate:
+    """
+    The gate and its simulator.
+
+    Parameters
+    ----------
+    params
+        Simulator parameters (``gyro_platform.core.parameters.CORE_PARAMETERS``).
+    limits
+        The gate's limits by name (``max_speed``, ``max_acceleration``, ``max_gap``,
+        ``max_bridge``, ``reset_threshold``); missing ones take their defaults.
+
+    """
+
+    def __init__(self, params: dict | None = None, limits: dict | None = None):
+        self.params = validate_params(params)
+        self.system = build_system(self.params)
+        self.config = make_config(self.system, self.params)
+        self.memory = new_memory()
+        self.limits = gate_limits(limits)
+        self._gi = np.zeros(G_SIZE, dtype=np.int64)
+        self._gf = np.zeros(F_SIZE)
+        lim = self.limits
+        self._gf[F_MAX_SPEED], self._gf[F_MAX_ACCEL] = lim['max_speed'], lim['max_acceleration']
+        for slot, name in ((G_GAP_NS, 'max_gap'), (G_RESET_NS, 'reset_threshold'),
+                           (G_BRIDGE_NS, 'max_bridge')):
+            self._gi[slot] = round(lim[name] * NS_PER_S)
+        # one event at a time (the node): no allocation per event
+        self._one_kind = np.zeros(1, dtype=np.int8)
+        self._one_ns = np.zeros(1, dtype=np.int64)
+        self._one_vals = np.zeros((1, 3))
+        self._one_event = np.zeros(3, dtype=np.int64)
+        self._one_st_ns = np.zeros(3, dtype=np.int64)
+        self._one_rows = np.zeros((3, OUT_SIZE))
+
+    def feed(self, kind: np.ndarray, ns: np.ndarray, vals: np.ndarray,
+             count: int | None = None, final: bool = False) -> Released:
+        """Run events [0, count) (kind int8, ns int64, vals (n, 3)); ``final`` flushes."""
+        count = len(kind) if count is None else count
+        rows = 2 * count + 1
+        event = np.empty(rows, dtype=np.int64)
+        st_ns = np.empty(rows, dtype=np.int64)
+        out = np.empty((rows, OUT_SIZE))
+        n = run_events(self.config, self.memory, self._gi, self._gf, kind, ns, vals, count,
+                       final, event, st_ns, out)
+        return Released(n, event[:n], st_ns[:n], out[:n])
+
+    def push(self, kind: int, ns: int, x: float, y: float, z: float) -> Released:
+        """Run one event; the result's arrays are reused by the next call."""
+        self._one_kind[0], self._one_ns[0] = kind, ns
+        v = self._one_vals
+        v[0, 0], v[0, 1], v[0, 2] = x, y, z
+        n = run_events(self.config, self.memory, self._gi, self._gf, self._one_kind,
+                       self._one_ns, v, 1, False, self._one_event, self._one_st_ns,
+                       self._one_rows)
+        return Released(n, self._one_event, self._one_st_ns, self._one_rows)
+
+    def flush(self) -> Released:
+        """Release the held velocity (end of input)."""
+        n = run_events(self.config, self.memory, self._gi, self._gf, self._one_kind,
+                       self._one_ns, self._one_vals, 0, True, self._one_event,
+                       self._one_st_ns, self._one_rows)
+        return Released(n, self._one_event, self._one_st_ns, self._one_rows)
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """Every counter of the gate (COUNTERS order)."""
+        return {name: int(self._gi[G_COUNT + j]) for j, name in enumerate(COUNTERS)}
+
+    @property
+    def rejected(self) -> int:
+        """All messages rejected so far."""
+        c = self._gi[G_COUNT:G_COUNT + len(COUNTERS)]
+        return int(sum(c[COUNTERS.index(name)] for name in REJECTIONS))
+
+    @property
+    def last_rejection(self) -> str | None:
+        """One line on the last message refused (or the last restart), or None."""
+        why = int(self._gi[G_WHY])
+        if why == WHY_NONE:
+            return None
+        t = int(self._gi[G_WHY_NS]) / NS_PER_S
+        value = float(self._gf[F_WHY_VALUE])
+        lim = self.limits
+        text = {
+            WHY_NONFINITE_VELOCITY: 'velocity: non-finite value',
+            WHY_NONFINITE_ACCELERATION: 'acceleration: non-finite value',
+            WHY_SPEED: f"velocity: speed {value:.6g} m/s above max_speed {lim['max_speed']:g}",
+            WHY_ACCELERATION: f'acceleration: {value:.6g} m/s^2 above max_acceleration '
+                              f"{lim['max_acceleration']:g}",
+            WHY_BACKWARDS: f'velocity: stamp goes back {value:.6g} s (late or out of order)',
+            WHY_DUPLICATE: 'velocity: duplicate stamp',
+            WHY_FIX: f'fix: latitude {value!r} is not finite degrees within '
+                     f'+/-{LATITUDE_LIMIT_DEG} (or the longitude is not finite)',
+            WHY_LOOP: f'time jumped back {value:.6g} s (> reset_threshold '
+                      f"{lim['reset_threshold']:g} s): simulation restarted",
+            WHY_JUMP: f"time jumped forward {value:.6g} s (> max_bridge {lim['max_bridge']:g} "
+                      's): simulation restarted',
+        }.get(why)
+        if why == WHY_KINEMATICS:
+            text = 'the simulator cannot take the sample: ' + kernel_message(
+                int(self._gi[G_WHY_STATUS]), value, t=t, two_h=self.system.angular_momentum * 2)
+        return f'at t={t:.9f} s: {text}'

@@ -1,0 +1,30 @@
+"""
+The node's interface: its topics, their types and QoS, shared by the node and the replay.
+
+Names are relative in the node (remappable, under its namespace) and absolute in bags.  The
+order of :data:`PLATFORM_TOPICS` is the order of :mod:`gyro_platform.bag.cdr`'s ORIENTATION,
+ERROR, TILT.
+"""
+from __future__ import annotations
+
+VELOCITY_TOPIC = 'base/velocity'
+ACCELERATION_TOPIC = 'base/acceleration'
+FIX_TOPIC = 'base/fix'
+VELOCITY_TYPE = 'geometry_msgs/msg/TwistStamped'
+ACCELERATION_TYPE = 'geometry_msgs/msg/AccelStamped'
+FIX_TYPE = 'sensor_msgs/msg/NavSatFix'
+
+PLATFORM_TOPICS = ('platform/orientation', 'platform/error', 'platform/tilt')
+PLATFORM_TYPES = ('geometry_msgs/msg/QuaternionStamped', 'geometry_msgs/msg/QuaternionStamped',
+                  'geometry_msgs/msg/Vector3Stamped')
+DIAGNOSTICS_TOPIC = '/diagnostics'
+DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
+
+# Outputs: reliable, volatile, depth 10 (a best-effort subscriber matches them too).
+OUTPUT_QOS = {'history': 'keep_last', 'depth': 10, 'reliability': 'reliable',
+              'durability': 'volatile'}
+
+
+def absolute(topic: str) -> str:
+    """Return the topic as it appears in the bag of a node without namespace: ``/`` + name."""
+    return topic if topic.startswith('/') else '/' + topic

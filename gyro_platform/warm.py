@@ -1,0 +1,59 @@
+"""
+Compile (or load from the cache) every kernel the node, the commands and the tests use.
+
+``python -m gyro_platform.warm`` after installing (the Makefile does it): numba compiles each
+kernel on its first use on a machine and caches the machine code next to the installed
+source, so later processes load it (well under a second) instead of compiling it (a minute or
+two).  Each call below has the argument types the package's own calls have, so nothing is
+compiled again at run time.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+
+from gyro_platform.bag.cdr import decode, PlatformEncoder, STAMPED_VECTOR
+from gyro_platform.bag.writer import BagWriter
+from gyro_platform.core.dead_reckoning import DeadReckoner
+from gyro_platform.core.ensemble import simulate_ensemble
+from gyro_platform.core.gate import Gate, VELOCITY
+from gyro_platform.core.kernel.layout import OUT_SIZE
+from gyro_platform.core.simulator import simulate, Simulator
+from gyro_platform.replay import replay
+import numpy as np
+
+
+def warm() -> float:
+    """Run every kernel once; returns the wall time (s) it took."""
+    start = time.perf_counter()
+    t = np.arange(4) * 0.01
+    vel = np.array([[10.0, 1.0, 0.0]] * 4)
+    for acc in (vel * 0.0, None):
+        simulate({}, t, vel, acc, np.full((4, 2), np.nan))
+        simulate({}, t, vel, acc)
+        simulate_ensemble({}, t, vel, acc, initial_error=np.zeros((2, 3)), keep='all')
+    sim = Simulator({})
+    for i in range(3):
+        sim.step(t[i], vel[i], None if i else vel[i], (0.0, 0.0) if i == 1 else None)
+    DeadReckoner().track(t, vel)
+    gate = Gate({})
+    gate.push(VELOCITY, 0, 1.0, 0.0, 0.0)
+    gate.flush()
+    decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR)
+    PlatformEncoder('enu').encode(0, 0, np.zeros(OUT_SIZE))
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = os.path.join(tmp, 'warm')
+        with BagWriter(bag) as writer:
+            writer.add_topic('/base/velocity', 'geometry_msgs/msg/TwistStamped')
+            for k in range(3):
+                data = (b'\x00\x01\x00\x00' + k.to_bytes(4, 'little') + bytes(4)
+                        + (1).to_bytes(4, 'little') + bytes(4) + np.array(
+                            [1.0, 0, 0, 0, 0, 0]).tobytes())
+                writer.write('/base/velocity', data, k)
+        replay(bag, os.path.join(tmp, 'out'), progress=False)
+    return time.perf_counter() - start
+
+
+if __name__ == '__main__':
+    print(f'gyro_platform: kernels ready ({warm():.1f} s)')

@@ -1,0 +1,1 @@
+"""The reference implementations the parity tests compare the production kernels with."""

@@ -1,0 +1,161 @@
+"""
+The reference input gate: the gate's policy in plain Python, a test oracle.
+
+The production gate is the kernel of ``gyro_platform.core.gate`` (event arrays, compiled);
+this is an independent implementation of the same rules (dicts and lists), one message at a
+time, with stamps as int nanoseconds:
+
+* non-finite values, a speed above ``max_speed`` or an acceleration above ``max_acceleration``:
+  rejected and counted;
+* a velocity stamp equal to the last one: rejected as a duplicate;
+* a stamp back by at most ``reset_threshold``: rejected (late or out of order);
+* back by more than ``reset_threshold``, or forward by more than ``max_bridge``: accepted with
+  ``reset=True`` (the simulation restarts);
+* a step forward longer than ``max_gap``: accepted with ``gap=True``;
+* a fix with status NO_FIX (-1): ignored (counted); not finite or beyond the latitude limit:
+  rejected.
+
+Pairing: an acceleration pairs with the velocity of the same stamp.  Once any acceleration has
+been seen, a velocity is held until its acceleration arrives, or until a newer velocity
+arrives (released unpaired).  A fix attaches to the next velocity sample released after it.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+import math
+from typing import Sequence
+
+from gyro_platform.core.parameters import LATITUDE_LIMIT_DEG
+
+ACCEL_BUFFER = 64
+COUNTER_KEYS = ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
+                'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'gaps', 'resets',
+                'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix')
+
+
+@dataclass(frozen=True)
+class GateLimits:
+    """Limits of the gate: ``max_speed`` m/s, ``max_acceleration`` m/s², the rest in s."""
+
+    max_speed: float = 1000.0
+    max_acceleration: float = 200.0
+    max_gap: float = 1.0
+    reset_threshold: float = 1.0
+    max_bridge: float = 600.0
+
+
+@dataclass
+class Sample:
+    """One velocity sample released: stamp (ns), vectors, the fix, restart and gap flags."""
+
+    ns: int
+    velocity: tuple
+    acceleration: tuple | None = None
+    position: tuple[float, float] | None = None
+    reset: bool = False
+    gap: bool = False
+
+
+def _norm(v) -> float:
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+class InputGate:
+    """Checks and pairs base-motion messages; see the module docstring for the policy."""
+
+    def __init__(self, limits: GateLimits = GateLimits()):
+        self.limits = limits
+        self.counters = dict.fromkeys(COUNTER_KEYS, 0)
+        self._last: int | None = None            # stamp of the last velocity let through
+        self._pending: Sample | None = None      # velocity waiting for its acceleration
+        self._accels: OrderedDict[int, tuple] = OrderedDict()
+        self._fix: tuple[float, float] | None = None
+        self._pairing = False
+
+    def velocity(self, ns: int, v: Sequence[float]) -> list[Sample]:
+        """Take a velocity message; return the samples now ready, in order."""
+        v = tuple(float(x) for x in v)
+        if not all(math.isfinite(x) for x in v):
+            return self._reject('rejected_nonfinite')
+        if _norm(v) > self.limits.max_speed:
+            return self._reject('rejected_speed')
+        out: list[Sample] = []
+        reset = gap = False
+        if self._last is not None:
+            step = ns - self._last
+            if step == 0:
+                return self._reject('rejected_duplicate')
+            if step < 0 and -step <= round(self.limits.reset_threshold * 1e9):
+                return self._reject('rejected_backwards')
+            if step < 0 or step > round(self.limits.max_bridge * 1e9):
+                out += self._release_pending()
+                reset = True
+                self.counters['resets'] += 1
+                self._accels.clear()
+            elif step > round(self.limits.max_gap * 1e9):
+                gap = True
+                self.counters['gaps'] += 1
+        out += self._release_pending()
+        sample = Sample(ns, v, reset=reset, gap=gap)
+        self._last = ns
+        accel = self._accels.pop(ns, None)
+        if accel is not None:
+            sample.acceleration = accel
+            out.append(self._finish(sample))
+        elif self._pairing:
+            self._pending = sample
+        else:
+            out.append(self._finish(sample))
+        return out
+
+    def acceleration(self, ns: int, a: Sequence[float]) -> list[Sample]:
+        """Take an acceleration message; return the samples now ready."""
+        a = tuple(float(x) for x in a)
+        if not all(math.isfinite(x) for x in a):
+            return self._reject('rejected_nonfinite')
+        if _norm(a) > self.limits.max_acceleration:
+            return self._reject('rejected_acceleration')
+        self._pairing = True
+        if self._pending is not None and self._pending.ns == ns:
+            sample, self._pending = self._pending, None
+            sample.acceleration = a
+            return [self._finish(sample)]
+        if self._last is not None and ns <= self._last:
+            self.counters['late_acceleration'] += 1
+            return []
+        self._accels[ns] = a
+        while len(self._accels) > ACCEL_BUFFER:
+            self._accels.popitem(last=False)
+            self.counters['unmatched_acceleration'] += 1
+        return []
+
+    def fix(self, ns: int, latitude: float, longitude: float, status: int) -> list[Sample]:
+        """Take a position fix in degrees; it applies to the next velocity sample released."""
+        if status == -1:
+            self.counters['no_fix'] += 1
+            return []
+        if not (math.isfinite(longitude) and abs(latitude) <= LATITUDE_LIMIT_DEG):
+            return self._reject('rejected_fix')
+        self._fix = (float(latitude), float(longitude))
+        return []
+
+    def flush(self) -> list[Sample]:
+        """Release a held velocity (end of input)."""
+        return self._release_pending()
+
+    def _release_pending(self) -> list[Sample]:
+        if self._pending is None:
+            return []
+        sample, self._pending = self._pending, None
+        self.counters['unpaired'] += 1
+        return [self._finish(sample)]
+
+    def _finish(self, sample: Sample) -> Sample:
+        if self._fix is not None:
+            sample.position, self._fix = self._fix, None
+        return sample
+
+    def _reject(self, key: str) -> list[Sample]:
+        self.counters[key] += 1
+        return []
