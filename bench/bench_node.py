@@ -1,10 +1,14 @@
 """
-Node benchmark: gyro_platform_node across processes at 200 Hz and 1 kHz, both executors.
+Node benchmark: gyro_platform_node against a bare rclpy relay, across processes, both executors.
 
 Three processes on this machine, in a ROS domain of their own on loopback:
 
 * the node: the installed console script ``gyro_platform_node`` (default parameters,
-  wall time, no ``use_sim_time``), optionally with ``--events-executor``;
+  wall time, no ``use_sim_time``), optionally with ``--events-executor``; or, side by side in
+  the same run, the **relay** (this file run with ``--relay``): a minimal rclpy node with the
+  same topics, types and QoS that takes the same 2 messages in and publishes 3 out per sample
+  (the velocity's stamp, constant values), spun the same way: what any rclpy node of this
+  traffic costs, without the gate and the simulator;
 * a publisher (this file run with ``--publisher``): ``base/acceleration`` (AccelStamped) then
   ``base/velocity`` (TwistStamped) per sample, same stamp, a 25 m/s circle; absolute-deadline
   pacing with ``sleep`` (no busy wait, no drift);
@@ -25,7 +29,8 @@ outside it):
 * CPU of the node process (psutil user + system time / wall time, % of one core);
 * the achieved input rate, and how long the node takes to exit after SIGINT (exit code too).
 
-Nothing is asserted: this prints a table.  ``--soak 600`` runs 1 kHz for 10 minutes per executor.
+Nothing is asserted: this prints a table, and the node/relay ratios of CPU and latency per
+executor and rate.  ``--soak 600`` runs 1 kHz for 10 minutes per executor (node only).
 The receiver spins rclpy's EventsExecutor through ``gyro_platform.ros.process`` (a third of the
 CPU of the default executor), to leave the cores to the node.
 """
@@ -137,6 +142,49 @@ def run_publisher(rate_hz: float, duration_s: float) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------- relay
+def run_relay(events_executor: bool) -> int:
+    """Run the bare rclpy relay (``--relay`` mode): 2 messages in, 3 out per sample."""
+    import rclpy
+    from geometry_msgs.msg import (AccelStamped, QuaternionStamped, TwistStamped,
+                                   Vector3Stamped)
+    from rclpy.executors import ExternalShutdownException
+    from gyro_platform.ros.node import input_qos, OUTPUT_QOS_PROFILE
+    from gyro_platform.ros.process import spin
+
+    rclpy.init()
+    node = rclpy.create_node('bench_relay')
+    pub_o = node.create_publisher(QuaternionStamped, 'platform/orientation', OUTPUT_QOS_PROFILE)
+    pub_e = node.create_publisher(QuaternionStamped, 'platform/error', OUTPUT_QOS_PROFILE)
+    pub_t = node.create_publisher(Vector3Stamped, 'platform/tilt', OUTPUT_QOS_PROFILE)
+
+    def on_velocity(msg: TwistStamped) -> None:
+        for pub, cls in ((pub_o, QuaternionStamped), (pub_e, QuaternionStamped),
+                         (pub_t, Vector3Stamped)):
+            out = cls()
+            out.header = msg.header
+            pub.publish(out)
+
+    qos = input_qos(1000)
+    sub_v = node.create_subscription(TwistStamped, 'base/velocity', on_velocity, qos)
+    sub_a = node.create_subscription(AccelStamped, 'base/acceleration', lambda _: None, qos)
+    said = []
+
+    def report_matched() -> None:   # the bench waits for this line, as for the diagnostics
+        if not said and sub_v.get_publisher_count() and sub_a.get_publisher_count():
+            said.append(True)
+            print('matched', flush=True)
+    node.create_timer(0.1, report_matched)
+    try:
+        spin(node, events_executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
 # ---------------------------------------------------------------------------- receiver
 class Receiver:
     """Our rclpy node in a private context, spun by an EventsExecutor in a thread."""
@@ -222,23 +270,32 @@ def wait_until(condition, timeout_s: float, what: str, proc=None) -> None:
 
 
 def run_case(receiver: Receiver, env: dict, rate_hz: float, duration_s: float,
-             executor: str, log_dir: str) -> dict:
-    """Start the node and the publisher, measure one window, stop both."""
+             executor: str, log_dir: str, target: str = 'node') -> dict:
+    """Start the node (or the relay) and the publisher, measure one window, stop both."""
     import psutil
-    args = [NODE_EXE] + (['--events-executor'] if executor == 'events' else [])
-    log = open(os.path.join(log_dir, f'node_{executor}_{rate_hz:g}.log'), 'w')
-    node = subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT)
+    events = ['--events-executor'] if executor == 'events' else []
+    if target == 'relay':
+        args = [sys.executable, os.path.abspath(__file__), '--relay'] + events
+    else:
+        args = [NODE_EXE] + events
+    log = open(os.path.join(log_dir, f'{target}_{executor}_{rate_hz:g}.log'), 'w')
+    out = subprocess.PIPE if target == 'relay' else log
+    node = subprocess.Popen(args, env=env, stdout=out, stderr=log, text=True)
     publisher = subprocess.Popen(
         [sys.executable, os.path.abspath(__file__), '--publisher', str(rate_hz),
          str(duration_s)], env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    result = {'executor': executor, 'rate_hz': rate_hz, 'load1': os.getloadavg()[0]}
+    result = {'target': target, 'executor': executor, 'rate_hz': rate_hz,
+              'load1': os.getloadavg()[0]}
     try:
         assert publisher.stdout.readline().strip() == 'ready'
         receiver.diagnostics.clear()
         wait_until(lambda: receiver.sub.get_publisher_count() >= 1, START_TIMEOUT_S,
-                   'the node on platform/orientation', node)
-        wait_until(receiver.node_sees_publishers, START_TIMEOUT_S,
-                   'the node to match the publisher', node)
+                   f'the {target} on platform/orientation', node)
+        if target == 'relay':
+            assert node.stdout.readline().strip() == 'matched'
+        else:
+            wait_until(receiver.node_sees_publishers, START_TIMEOUT_S,
+                       'the node to match the publisher', node)
         receiver.reset()
         proc = psutil.Process(node.pid)
         cpu0, wall0 = proc.cpu_times(), time.monotonic()
@@ -288,8 +345,8 @@ def run_case(receiver: Receiver, env: dict, rate_hz: float, duration_s: float,
 
 
 # ---------------------------------------------------------------------------- table
-COLUMNS = (('executor', '{}'), ('rate_hz', '{:g}'), ('input_hz', '{:.1f}'), ('sent', '{}'),
-           ('received', '{}'), ('lost', '{}'), ('duplicates', '{}'), ('reordered', '{}'),
+COLUMNS = (('target', '{}'), ('executor', '{}'), ('rate_hz', '{:g}'), ('input_hz', '{:.1f}'),
+           ('sent', '{}'), ('received', '{}'), ('lost', '{}'), ('duplicates', '{}'), ('reordered', '{}'),
            ('p50_us', '{:.0f}'), ('p99_us', '{:.0f}'), ('max_us', '{:.0f}'),
            ('cpu_pct', '{:.1f}'), ('exit_code', '{}'), ('exit_s', '{:.2f}'),
            ('late_p99_ms', '{:.2f}'), ('load1', '{:.2f}'))
@@ -310,7 +367,18 @@ def print_table(rows: list[dict], all_topics: bool) -> None:
         print('| ' + ' | '.join(cells) + ' |')
     for row in rows:
         if 'error' in row:
-            print(f"{row['executor']} @ {row['rate_hz']:g} Hz: {row['error']}")
+            print(f"{row['target']} {row['executor']} @ {row['rate_hz']:g} Hz: {row['error']}")
+    pairs = {}
+    for row in rows:
+        pairs.setdefault((row['executor'], row['rate_hz']), {})[row['target']] = row
+    for (executor, rate), pair in pairs.items():
+        node, relay = pair.get('node'), pair.get('relay')
+        if node is None or relay is None or 'cpu_pct' not in node or 'cpu_pct' not in relay:
+            continue
+        print(f'{executor} @ {rate:g} Hz: node / relay CPU {node["cpu_pct"]:.1f} / '
+              f'{relay["cpu_pct"]:.1f} % = {node["cpu_pct"] / relay["cpu_pct"]:.2f}x (target '
+              f'<= 1.3x); median latency node - relay = '
+              f'{node["p50_us"] - relay["p50_us"]:+.0f} µs (target <= +50 µs)')
     print('latency: first input publish -> our callback (2 DDS hops + node); cpu: node process, '
           '% of one core over the publishing window; exit: after SIGINT; late_p99_ms: how late '
           'the publisher woke for its deadlines (a contention gauge); load1: the 1-min load '
@@ -327,11 +395,17 @@ def main(argv=None) -> int:
                         help='instead: 1 kHz for S seconds per executor (e.g. 600)')
     parser.add_argument('--all-topics', action='store_true',
                         help='also subscribe to and count platform/error and platform/tilt')
+    parser.add_argument('--no-relay', action='store_true',
+                        help='measure the node only (no relay beside it)')
     parser.add_argument('--publisher', nargs=2, type=float, metavar=('RATE', 'DURATION'),
                         help=argparse.SUPPRESS)
+    parser.add_argument('--relay', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--events-executor', action='store_true', help=argparse.SUPPRESS)
     options = parser.parse_args(argv)
     if options.publisher:
         return run_publisher(*options.publisher)
+    if options.relay:
+        return run_relay(options.events_executor)
     if not os.path.exists(NODE_EXE):
         print(f'bench_node: {NODE_EXE} not found; run make venv first')
         return 1
@@ -345,19 +419,23 @@ def main(argv=None) -> int:
     os.makedirs(log_dir, exist_ok=True)
     print(f'gyro_platform_node, {len(rates) * len(executors)} cases of {duration:g} s, '
           f'ROS_DOMAIN_ID {domain}, node logs in {log_dir}', flush=True)
-    receiver = Receiver(domain, options.all_topics)
+    all_topics = options.all_topics or not (options.no_relay or options.soak)
+    receiver = Receiver(domain, all_topics)
+    targets = ['node'] if options.no_relay or options.soak else ['node', 'relay']
     rows = []
     try:
         for executor in executors:
             for rate in rates:
-                row = run_case(receiver, env, rate, duration, executor, log_dir)
-                rows.append(row)
-                print(f"  {executor} @ {rate:g} Hz: lost {row.get('lost', '?')}, "
-                      f"p99 {row.get('p99_us', math.nan):.0f} µs, "
-                      f"cpu {row.get('cpu_pct', math.nan):.1f} %", flush=True)
+                for target in targets:
+                    row = run_case(receiver, env, rate, duration, executor, log_dir, target)
+                    rows.append(row)
+                    print(f"  {target} {executor} @ {rate:g} Hz: lost {row.get('lost', '?')}, "
+                          f"p50 {row.get('p50_us', math.nan):.0f} µs, "
+                          f"p99 {row.get('p99_us', math.nan):.0f} µs, "
+                          f"cpu {row.get('cpu_pct', math.nan):.1f} %", flush=True)
     finally:
         receiver.close()
-    print_table(rows, options.all_topics)
+    print_table(rows, all_topics)
     return 0
 
 

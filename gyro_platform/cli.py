@@ -10,6 +10,13 @@ import argparse
 import os
 import sys
 
+from gyro_platform import sweep
+from gyro_platform.bag.reader import BagReader, BagReadError
+from gyro_platform.bag.repair import repair_bag
+from gyro_platform.bag.writer import BagExistsError, BagWriteError
+from gyro_platform.config import load_params_file
+from gyro_platform.core.parameters import ParameterError
+
 
 def _ns_to_s(ns: int) -> str:
     return f'{ns / 1e9:.9f}'
@@ -17,7 +24,6 @@ def _ns_to_s(ns: int) -> str:
 
 def cmd_info(args) -> int:
     """Print topics, types, counts and the time range of a bag."""
-    from gyro_platform.bag.reader import BagReader
     info = BagReader(args.bag).info()
     duration = (info.end_ns - info.start_ns) / 1e9
     print(f'bag:       {info.path}')
@@ -36,7 +42,6 @@ def cmd_info(args) -> int:
 
 def cmd_repair(args) -> int:
     """Rebuild a readable bag from a truncated recording."""
-    from gyro_platform.bag.repair import repair_bag
     for r in repair_bag(args.bag):
         if not r.repaired:
             print(f'{r.path}: complete, {r.messages} messages; nothing to repair')
@@ -51,8 +56,7 @@ def cmd_repair(args) -> int:
 
 def cmd_replay(args) -> int:
     """Run the simulator over a bag's base motion and write an output bag."""
-    from gyro_platform.config import load_params_file
-    from gyro_platform.replay import replay
+    from gyro_platform.replay import replay   # heavy (the kernels): only when it runs
     params = load_params_file(args.params) if args.params else {}
     summary = replay(args.input, args.output, params,
                      velocity_topic=args.velocity_topic,
@@ -65,7 +69,7 @@ def cmd_replay(args) -> int:
 
 def cmd_report(args) -> int:
     """Summary table and PNG plots of a replayed or recorded bag."""
-    from gyro_platform.report import report
+    from gyro_platform.report import report   # heavy (matplotlib): only when it runs
     result = report(args.bag, args.output, orientation_topic=args.tilt_topic,
                     fix_topic=args.fix_topic, velocity_topic=args.velocity_topic)
     print(result.table())
@@ -135,12 +139,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--velocity-topic', default='/base/velocity', help='default: %(default)s')
     p.set_defaults(func=cmd_report)
 
-    try:
-        from gyro_platform import sweep
-    except ImportError:
-        sweep = None
-    if sweep is not None and hasattr(sweep, 'add_parser'):
-        sweep.add_parser(sub)
+    sweep.add_parser(sub)
     return parser
 
 
@@ -148,9 +147,6 @@ def main(argv=None) -> int:
     """Entry point of the ``gyro-platform`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    from gyro_platform.bag.reader import BagReadError
-    from gyro_platform.bag.writer import BagExistsError, BagWriteError
-    from gyro_platform.core.parameters import ParameterError
     try:
         return args.func(args)
     except (BagReadError, BagExistsError, BagWriteError, ParameterError) as err:

@@ -14,6 +14,10 @@ import math
 import os
 import sys
 
+from gyro_platform.config import core_params, load_params_file
+from gyro_platform.core.ensemble import simulate_ensemble
+from gyro_platform.core.parameters import ParameterError
+from gyro_platform.core.scenarios import make_scenario, sample_scenario, SCENARIOS
 import numpy as np
 
 TUNING_RATIO = 'tuning_ratio'
@@ -21,7 +25,6 @@ TUNING_RATIO = 'tuning_ratio'
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add the ``sweep`` subcommand to the ``gyro-platform`` parser."""
-    from gyro_platform.core.scenarios import SCENARIOS
     p = subparsers.add_parser(
         'sweep', help='Monte Carlo of initial tilts or a parameter sweep (ensemble, plot)',
         description='Simulate many platforms at once over a built-in scenario: a Monte Carlo '
@@ -60,9 +63,6 @@ def _fail(message: str) -> int:
 
 def run(args) -> int:
     """Run the sweep described by the parsed ``args``; returns the exit status."""
-    from gyro_platform.core.ensemble import simulate_ensemble
-    from gyro_platform.core.parameters import ParameterError
-    from gyro_platform.core.scenarios import make_scenario, sample_scenario
     if (args.monte_carlo > 0) == (args.parameter is not None):
         return _fail('give exactly one of --monte-carlo M or --parameter NAME --values ...')
     if args.parameter is not None and args.values is None:
@@ -73,7 +73,6 @@ def run(args) -> int:
         return _fail(f'{args.output} exists; not overwritten')
     params = {}
     if args.params:
-        from gyro_platform.config import core_params, load_params_file
         params = core_params(load_params_file(args.params))
     params['system'] = args.system or params.get('system') or (
         'physical_pendulum' if args.parameter == TUNING_RATIO else 'schuler_pendulum')

@@ -1,7 +1,9 @@
 """
 The `recorder` node under SIGTERM and SIGKILL.
 
-SIGTERM finalizes the bag; after SIGKILL `bag repair` recovers all but at most ~1.2 s of data.
+SIGTERM finalizes the bag; after SIGKILL `bag repair` recovers all but the last flush period
+(the recorder's ``flush_period``, 0.5 s; the README promises no more), plus a margin of 0.3 s
+for the scheduling of a loaded 2-core machine.
 """
 import os
 import signal
@@ -17,6 +19,8 @@ from rclpy.qos import qos_profile_sensor_data
 import yaml
 
 RATE_HZ = 200.0
+FLUSH_PERIOD_S = 0.5    # the recorder's default
+MARGIN_S = 0.3
 
 
 @pytest.fixture(scope='module')
@@ -68,7 +72,7 @@ def test_sigterm_finalizes(tmp_path, ros, launch):
     assert qos['reliability'] == 'best_effort'   # the publisher's offer, truthfully
 
 
-def test_sigkill_then_repair_loses_at_most_about_a_second(tmp_path, ros, launch):
+def test_sigkill_then_repair_loses_at_most_a_flush_period(tmp_path, ros, launch):
     bag = tmp_path / 'killed'
     pub, rec = start_recording(ros, launch, bag)
     t_end = time.monotonic() + 3.0
@@ -86,7 +90,7 @@ def test_sigkill_then_repair_loses_at_most_about_a_second(tmp_path, ros, launch)
               for _, _, _, m in BagReader(bag).messages()]
     assert len(stamps) == result.messages
     lost_s = (kill_ns - stamps[-1]) / 1e9
-    assert lost_s <= 1.2, f'{lost_s:.2f} s of data lost after SIGKILL'
+    assert lost_s <= FLUSH_PERIOD_S + MARGIN_S, f'{lost_s:.2f} s of data lost after SIGKILL'
     # what is there is gapless: no chunk in the middle went missing
     gaps = [(b - a) / 1e9 for a, b in zip(stamps, stamps[1:])]
     assert max(gaps) < 0.5

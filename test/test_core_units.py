@@ -135,6 +135,8 @@ def test_gate_policy():
     assert 'jumped back' in gate.last_rejection
     last = gate.flush()                                              # end of input releases it
     assert stamps(last) == [-10.0] and last.rows[0, O_T] == 0.0     # a new time origin
+    (state,) = last.states()
+    assert state.stamp_ns == ns(-10.0) and state.t == -10.0
     assert gate.flush().count == 0
     jumped = gate.push(VELOCITY, ns(1e6), 1, 0, 0)                   # forward beyond max_bridge
     assert gate.counters['resets'] == 2 and 'jumped forward' in gate.last_rejection

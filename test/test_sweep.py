@@ -1,5 +1,10 @@
 """gyro-platform sweep: table on stdout, a PNG of the spread, one-line errors."""
+import math
+
+from gyro_platform import simulate
 from gyro_platform.cli import main
+from gyro_platform.core.scenarios import make_scenario, sample_scenario
+import numpy as np
 import pytest
 
 
@@ -23,11 +28,28 @@ def test_tuning_ratio_sweep_writes_plot(tmp_path, capsys):
 
 
 def test_monte_carlo(tmp_path, capsys):
+    """Each row is the member's own simulate(): max tilt, when, final tilt (6 digits)."""
     out = tmp_path / 'mc.png'
     assert main(['sweep', '--scenario', 'ship', '--duration', '10', '--rate', '10',
-                 '--monte-carlo', '8', '--seed', '3', '-o', str(out)]) == 0
-    assert 'members: 8' in capsys.readouterr().out
-    assert out.exists()
+                 '--monte-carlo', '8', '--seed', '3', '--tilt-sigma', '1e-3', '-o',
+                 str(out)]) == 0
+    text = capsys.readouterr().out
+    assert 'members: 8' in text
+    rows = [[float(x) for x in line.split()] for line in text.splitlines()
+            if line.strip()[:1].isdigit()]
+    tilts = np.zeros((8, 3))
+    tilts[:, :2] = np.random.default_rng(3).normal(0.0, 1e-3, (8, 2))
+    motion = sample_scenario(make_scenario('ship'), np.arange(101) / 10.0)
+    expected = []
+    for tilt in tilts:
+        res = simulate({'system': 'schuler_pendulum', 'initial_error': tilt.tolist()},
+                       motion['t'], motion['velocity'], motion['acceleration'])
+        expected.append((math.hypot(*tilt[:2]), res.tilt.max(),
+                         motion['t'][np.argmax(res.tilt)], res.tilt[-1]))
+    assert len(rows) == 8
+    for row, want in zip(rows, sorted(expected)):
+        assert row == pytest.approx(want, rel=1e-5, abs=1e-12)
+    assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
 def test_errors_are_one_line(tmp_path, capsys):

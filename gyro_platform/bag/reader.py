@@ -14,6 +14,7 @@ from typing import Iterable, Iterator, NamedTuple
 
 from gyro_platform.bag.schemas import message_class, SchemaError
 from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Message, Schema, Statistics
 from mcap.stream_reader import StreamReader
 import yaml
@@ -229,7 +230,6 @@ def _iter_file(file: str, wanted: set | None):
 
 
 def _read_summary(file: str) -> dict | None:
-    from mcap.reader import SeekingReader
     try:
         with open(file, 'rb') as f:
             summary = SeekingReader(f).get_summary()

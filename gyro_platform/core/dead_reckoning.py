@@ -41,25 +41,29 @@ class DeadReckoner:
         self.config = make_config(build_system(params), params)
         self.memory = new_memory()
 
-    def track(self, t, velocity_enu, acceleration_enu=None) -> tuple[np.ndarray, np.ndarray]:
+    def track(self, t, velocity_enu, acceleration_enu=None,
+              position=None) -> tuple[np.ndarray, np.ndarray]:
         """
-        (latitude, longitude) in degrees at the samples, continuing from the last call.
+        Return (latitude, longitude) in degrees at the samples, continuing from the last call.
 
         ``t`` (N,) s strictly increasing, ``velocity_enu`` (N, 3) m/s, ``acceleration_enu``
-        (N, 3) m/s² or None (then estimated as the simulator does).
+        (N, 3) m/s² or None (then estimated as the simulator does), ``position`` (N, 2) fixes
+        in degrees (rows of NaN: none) or None.
         """
-        t, vel, acc, _ = sample_arrays(t, velocity_enu, acceleration_enu)
+        t, vel, acc, pos = sample_arrays(t, velocity_enu, acceleration_enu, position)
         lat, lon = np.empty(len(t)), np.empty(len(t))
-        status, i = reckon(self.config, self.memory, t, vel,
-                           np.zeros((1, 3)) if acc is None else acc, acc is not None, len(t),
-                           lat, lon)
+        zeros = np.zeros((1, 3))
+        status, i = reckon(self.config, self.memory, t, vel, zeros if acc is None else acc,
+                           acc is not None, np.zeros((1, 2)) if pos is None else pos,
+                           pos is not None, len(t), lat, lon)
         if status:
             raise kernel_error(status, float(self.memory[M_ERRVAL]), t=t[i], velocity=vel[i],
-                               acceleration=None if acc is None else acc[i])
+                               acceleration=None if acc is None else acc[i],
+                               position=None if pos is None else pos[i])
         return lat, lon
 
     def advance(self, t: float, velocity_enu, acceleration_enu=None) -> tuple[float, float]:
-        """(latitude, longitude) in degrees at one more sample."""
+        """Return (latitude, longitude) in degrees at one more sample."""
         lat, lon = self.track([t], [velocity_enu],
                               None if acceleration_enu is None else [acceleration_enu])
         return float(lat[0]), float(lon[0])

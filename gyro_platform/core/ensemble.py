@@ -61,8 +61,8 @@ class EnsembleResult:
     error_angles: np.ndarray | None = None
 
 
-def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=None, *,
-                      initial_error=None, initial_error_rate=None,
+def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=None,
+                      position=None, *, initial_error=None, initial_error_rate=None,
                       overrides: dict | None = None, keep: str = 'summary') -> EnsembleResult:
     """
     Simulate M platforms over one sampled base motion (compiled, parallel over members).
@@ -71,8 +71,9 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
     ----------
     params : dict
         Parameters shared by all members (see :class:`gyro_platform.Simulator`).
-    t, velocity_enu, acceleration_enu
-        As for :func:`gyro_platform.simulate`: (N,) s, (N, 3) m/s ENU, (N, 3) m/s² or None.
+    t, velocity_enu, acceleration_enu, position
+        As for :func:`gyro_platform.simulate`: (N,) s, (N, 3) m/s ENU, (N, 3) m/s² or None,
+        (N, 2) fixes in degrees (rows of NaN: no fix) or None.
     initial_error : (M, 3) array_like, optional
         Per-member rotation vector (rad, ideal axes) from the ideal to the actual frame.
     initial_error_rate : (M, 3) array_like, optional
@@ -93,7 +94,7 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
     """
     if keep not in KEEP:
         raise ValueError(f"keep must be one of {', '.join(map(repr, KEEP))}, got {keep!r}")
-    t, vel, acc, _ = sample_arrays(t, velocity_enu, acceleration_enu)
+    t, vel, acc, pos = sample_arrays(t, velocity_enu, acceleration_enu, position)
     n = t.shape[0]
     if n == 0:
         raise ValueError('an ensemble needs at least one sample')
@@ -114,10 +115,11 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
     for i, p in enumerate(members):
         key = tuple(p[name] for name in TRACK_PARAMETERS) + tuple(cfgs[i, SHARED_CODES])
         groups.setdefault(key, []).append(i)
-    acc_in = np.zeros((1, 3)) if acc is None else acc
+    motion = (t, vel, np.zeros((1, 3)) if acc is None else acc, acc is not None,
+              np.zeros((1, 2)) if pos is None else pos, pos is not None)
     for g, index in enumerate(groups.values()):
-        _run_group(members[index[0]], cfgs, np.array(index), t, vel, acc_in, acc is not None,
-                   keep, res, track_outputs=(g == 0))
+        _run_group(members[index[0]], cfgs, np.array(index), motion, keep, res,
+                   track_outputs=(g == 0))
     return res
 
 
@@ -163,9 +165,10 @@ def _config(p: dict, member: int) -> np.ndarray:
         raise ParameterError(err.name, f'member {member}: {err}') from None
 
 
-def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, t, vel, acc, has_acc, keep, res,
+def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, motion: tuple, keep, res,
                track_outputs: bool) -> None:
     """Run the members ``index`` (which share their track parameters) into ``res``."""
+    t, vel, acc, has_acc, pos, has_pos = motion
     n = t.shape[0]
     cfg_g = np.ascontiguousarray(cfgs[index])
     track_cfg = cfg_g[0]
@@ -194,11 +197,14 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, t, vel, acc, has_ac
     done = 0
     while done < n:
         info = np.zeros((min(n - done, BLOCK_STEPS), batch.INFO_SIZE))
-        st, val, count, _ = batch.track_block(track_cfg, mem, t, vel, acc, has_acc, done,
-                                              info.shape[0], kin, info, init_kin)
+        st, val, count, _ = batch.track_block(track_cfg, mem, t, vel, acc, has_acc, pos,
+                                              has_pos, done, info.shape[0], kin, info,
+                                              init_kin)
         if st:
-            raise kernel_error(int(st), float(val), t=t[done + count], velocity=vel[done + count],
-                               acceleration=acc[done + count] if has_acc else None)
+            i = done + count
+            raise kernel_error(int(st), float(val), t=t[i], velocity=vel[i],
+                               acceleration=acc[i] if has_acc else None,
+                               position=pos[i] if has_pos else None)
         if count == 0:  # one interval longer than the block: grow it
             if val > MAX_BLOCK_STEPS:
                 raise ValueError(f'the sample interval ending at t={t[done]!r} s needs '

@@ -36,6 +36,7 @@ from gyro_platform.core.kernel.layout import (LATITUDE_LIMIT_DEG, M_COUNT, M_ERR
                                               MEM_SIZE, new_memory, OK, OUT_SIZE)
 from gyro_platform.core.kernel.step import checked_step, config_tuple
 from gyro_platform.core.parameters import GATE_PARAMETERS, validate_params
+from gyro_platform.core.simulator import PlatformState
 from gyro_platform.core.systems import build_system
 import numpy as np
 
@@ -61,8 +62,9 @@ WHY_BACKWARDS, WHY_DUPLICATE, WHY_FIX, WHY_KINEMATICS, WHY_LOOP, WHY_JUMP = rang
 
 # ---- integer state
 (G_HAS_LAST, G_LAST_NS, G_PAIRING, G_PENDING, G_P_NS, G_P_RESET, G_HAS_FIX, G_N_ACC,
- G_ORIGIN_NS, G_WHY, G_WHY_NS, G_WHY_STATUS, G_GAP_NS, G_RESET_NS, G_BRIDGE_NS) = range(15)
-G_COUNT = 16
+ G_ORIGIN_NS, G_WHY, G_WHY_NS, G_WHY_STATUS, G_GAP_NS, G_RESET_NS, G_BRIDGE_NS,
+ G_EVENTS) = range(16)
+G_COUNT = 17
 G_ACC_NS = G_COUNT + len(COUNTERS)
 G_SIZE = G_ACC_NS + ACCEL_BUFFER
 # ---- float state
@@ -75,6 +77,7 @@ F_SIZE = F_ACC + 3 * ACCEL_BUFFER
 def _refuse(gi, gf, counter, why, ns, value):
     gi[G_COUNT + counter] += 1
     gi[G_WHY], gi[G_WHY_NS], gf[F_WHY_VALUE] = why, ns, value
+    gi[G_EVENTS] += 1
 
 
 @jit_inline
@@ -105,7 +108,12 @@ def _release(cfg, mem, gi, gf, ns, ve, vn, vu, has_a, ae, an, au, reset, event, 
 @jit_inline
 def _release_pending(cfg, mem, gi, gf, has_a, ae, an, au, event, out, st_event, st_ns,
                      st_out, k):
-    """Release the held velocity, paired with (ae, an, au) or unpaired (counted)."""
+    """
+    Release the held velocity, paired with (ae, an, au) or unpaired (counted).
+
+    ``has_a`` must not be a constant at the call: numba would compile another copy of the
+    simulator step for each literal True and False.
+    """
     if gi[G_PENDING] == 0:
         return k
     gi[G_PENDING] = 0
@@ -132,6 +140,7 @@ def _restart(gi, gf, why, ns, seconds):
     gi[G_COUNT + K_RESETS] += 1
     gi[G_N_ACC] = 0
     gi[G_WHY], gi[G_WHY_NS], gf[F_WHY_VALUE] = why, ns, seconds
+    gi[G_EVENTS] += 1
 
 
 @jit
@@ -145,7 +154,7 @@ def run_events(cfg_vec, mem, gi, gf, kind, ns, vals, count, final, st_event, st_
     """
     cfg = config_tuple(cfg_vec)
     out = np.empty(OUT_SIZE)
-    k = 0
+    k = count * 0           # not the constant 0: see _release_pending
     for i in range(count):
         kd = kind[i]
         s = ns[i]
@@ -168,32 +177,32 @@ def run_events(cfg_vec, mem, gi, gf, kind, ns, vals, count, final, st_event, st_
                     _refuse(gi, gf, K_BACKWARDS, WHY_BACKWARDS, s, -d / 1e9)
                     continue
                 if d < 0 or d > gi[G_BRIDGE_NS]:
-                    k = _release_pending(cfg, mem, gi, gf, False, 0.0, 0.0, 0.0, i, out,
+                    k = _release_pending(cfg, mem, gi, gf, kd == ACCELERATION, x, y, z, i, out,
                                          st_event, st_ns, st_out, k)
                     _restart(gi, gf, WHY_LOOP if d < 0 else WHY_JUMP, s, abs(d) / 1e9)
                     reset = True
                 elif d > gi[G_GAP_NS]:
                     gi[G_COUNT + K_GAPS] += 1
-            k = _release_pending(cfg, mem, gi, gf, False, 0.0, 0.0, 0.0, i, out, st_event,
-                                 st_ns, st_out, k)
+                    gi[G_EVENTS] += 1
+            k = _release_pending(cfg, mem, gi, gf, kd == ACCELERATION, x, y, z, i, out,
+                                 st_event, st_ns, st_out, k)     # unpaired: kd is VELOCITY
             gi[G_LAST_NS], gi[G_HAS_LAST] = s, 1
             found = -1
             for j in range(gi[G_N_ACC]):
                 if gi[G_ACC_NS + j] == s:
                     found = j
                     break
+            ae = an = au = 0.0
             if found >= 0:
                 a = F_ACC + 3 * found
                 ae, an, au = gf[a], gf[a + 1], gf[a + 2]
                 _drop_acceleration(gi, gf, found)
-                k = _release(cfg, mem, gi, gf, s, x, y, z, True, ae, an, au, reset, i, out,
-                             st_event, st_ns, st_out, k)
-            elif gi[G_PAIRING] != 0:
+            if found < 0 and gi[G_PAIRING] != 0:
                 gi[G_PENDING], gi[G_P_NS], gi[G_P_RESET] = 1, s, 1 if reset else 0
                 gf[F_P_V], gf[F_P_V + 1], gf[F_P_V + 2] = x, y, z
             else:
-                k = _release(cfg, mem, gi, gf, s, x, y, z, False, 0.0, 0.0, 0.0, reset, i, out,
-                             st_event, st_ns, st_out, k)
+                k = _release(cfg, mem, gi, gf, s, x, y, z, found >= 0, ae, an, au, reset, i,
+                             out, st_event, st_ns, st_out, k)
         elif kd == ACCELERATION:
             if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 _refuse(gi, gf, K_NONFINITE, WHY_NONFINITE_ACCELERATION, s, 0.0)
@@ -204,8 +213,8 @@ def run_events(cfg_vec, mem, gi, gf, kind, ns, vals, count, final, st_event, st_
                 continue
             gi[G_PAIRING] = 1
             if gi[G_PENDING] != 0 and gi[G_P_NS] == s:
-                k = _release_pending(cfg, mem, gi, gf, True, x, y, z, i, out, st_event, st_ns,
-                                     st_out, k)
+                k = _release_pending(cfg, mem, gi, gf, kd == ACCELERATION, x, y, z, i, out,
+                                     st_event, st_ns, st_out, k)     # paired: kd is it
                 continue
             if gi[G_HAS_LAST] != 0 and s <= gi[G_LAST_NS]:
                 gi[G_COUNT + K_LATE] += 1   # its velocity has gone on without it
@@ -233,8 +242,8 @@ def run_events(cfg_vec, mem, gi, gf, kind, ns, vals, count, final, st_event, st_
             gi[G_HAS_FIX] = 1
             gf[F_FIX], gf[F_FIX + 1] = x, y
     if final:
-        k = _release_pending(cfg, mem, gi, gf, False, 0.0, 0.0, 0.0, count, out, st_event,
-                             st_ns, st_out, k)
+        k = _release_pending(cfg, mem, gi, gf, count < 0, 0.0, 0.0, 0.0, count, out, st_event,
+                             st_ns, st_out, k)     # unpaired (count < 0 is False)
     return k
 
 
@@ -252,6 +261,11 @@ class Released:
 
     def __init__(self, count, event, ns, rows):
         self.count, self.event, self.ns, self.rows = count, event, ns, rows
+
+    def states(self) -> list[PlatformState]:
+        """Return the released states as PlatformStates, with their stamps (``stamp_ns``)."""
+        return [PlatformState.from_row(self.rows[k], t=int(self.ns[k]) / NS_PER_S,
+                                       stamp_ns=int(self.ns[k])) for k in range(self.count)]
 
 
 def gate_limits(values: dict | None = None) -> dict:
@@ -324,6 +338,11 @@ class Gate:
                        self._one_ns, self._one_vals, 0, True, self._one_event,
                        self._one_st_ns, self._one_rows)
         return Released(n, self._one_event, self._one_st_ns, self._one_rows)
+
+    @property
+    def events(self) -> int:
+        """How many rejections, restarts and gaps so far: cheap to poll after every message."""
+        return int(self._gi[G_EVENTS])
 
     @property
     def counters(self) -> dict[str, int]:

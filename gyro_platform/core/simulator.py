@@ -143,30 +143,37 @@ class Simulator:
             When the reference trihedron is undefined (a pole; v = 0 for Darboux).
 
         """
-        sample = {'t': t, 'velocity': velocity_enu, 'acceleration': acceleration_enu,
-                  'position': position}
         try:
-            t = float(t)
-            ve, vn, vu = _vector(velocity_enu, 3)
+            ve, vn, vu = velocity_enu
+            ve, vn, vu = float(ve), float(vn), float(vu)
             has_a = acceleration_enu is not None
-            ae, an, au = _vector(acceleration_enu, 3) if has_a else (0.0, 0.0, 0.0)
+            ae = an = au = 0.0
+            if has_a:
+                ae, an, au = acceleration_enu
+                ae, an, au = float(ae), float(an), float(au)
             has_pos = position is not None
-            lat, lon = _vector(position, 2) if has_pos else (0.0, 0.0)
+            lat = lon = 0.0
+            if has_pos:
+                lat, lon = position
+                lat, lon = float(lat), float(lon)
+            status = sample_step(self.config, self.memory, float(t), ve, vn, vu, has_a, ae,
+                                 an, au, has_pos, lat, lon, self._out)
         except (TypeError, ValueError):
-            raise ValueError(_shape_message(sample)) from None
-        status = sample_step(self.config, self.memory, t, ve, vn, vu, has_a, ae, an, au,
-                             has_pos, lat, lon, self._out)
+            raise ValueError(_shape_message(t, velocity_enu, acceleration_enu, position)) \
+                from None
         if status:  # nothing was committed
             raise kernel_error(status, float(self.memory[M_ERRVAL]),
-                               two_h=2 * self.system.angular_momentum, **sample)
+                               two_h=2 * self.system.angular_momentum, t=t,
+                               velocity=velocity_enu, acceleration=acceleration_enu,
+                               position=position)
         self.sample_count += 1
         return PlatformState.from_row(self._out)
 
 
-def _shape_message(sample: dict) -> str:
-    for key, name, size in (('velocity', 'velocity_enu', 3),
-                            ('acceleration', 'acceleration_enu', 3), ('position', 'position', 2)):
-        value = sample[key]
+def _shape_message(t, velocity, acceleration, position) -> str:
+    """Say which argument of ``Simulator.step`` is not of the right shape or type."""
+    for value, name, size in ((velocity, 'velocity_enu', 3),
+                              (acceleration, 'acceleration_enu', 3), (position, 'position', 2)):
         if value is None:
             continue
         try:
@@ -174,7 +181,7 @@ def _shape_message(sample: dict) -> str:
         except (TypeError, ValueError):
             what = '3 finite numbers' if size == 3 else 'finite (lat, lon) degrees'
             return f'{name} must be {what}, got {value!r}'
-    return f"sample time must be a number, got {sample['t']!r}"
+    return f'sample time must be a number, got {t!r}'
 
 
 @dataclass
@@ -250,7 +257,7 @@ def simulate(params: dict | None, t, velocity_enu, acceleration_enu=None,
     rows = np.empty((n, OUT_SIZE))
     zeros = np.zeros((1, 3))
     status, i = run_samples(sim.config, sim.memory, t, vel, zeros if acc is None else acc,
-                            acc is not None, zeros[:, :2] if pos is None else pos,
+                            acc is not None, np.zeros((1, 2)) if pos is None else pos,
                             pos is not None, n, rows)
     if status:
         raise kernel_error(status, float(sim.memory[M_ERRVAL]),

@@ -46,6 +46,7 @@ from gyro_platform.topics import (ACCELERATION_TOPIC, ACCELERATION_TYPE, DIAGNOS
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
@@ -97,9 +98,14 @@ class GyroPlatformNode(Node):
         self.encoder = PlatformEncoder(self.frame_id)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
+        # Subscriber counts kept by the matched events: no middleware call per message.
+        self._readers = [0] * len(PLATFORM_TOPICS)
         self.platform_publishers = [
-            self.create_publisher(cls, topic, OUTPUT_QOS_PROFILE)
-            for cls, topic in zip(_PLATFORM_CLASSES, PLATFORM_TOPICS)]
+            self.create_publisher(cls, topic, OUTPUT_QOS_PROFILE,
+                                  event_callbacks=PublisherEventCallbacks(
+                                      matched=self._on_matched(which)))
+            for which, (cls, topic) in enumerate(zip(_PLATFORM_CLASSES, PLATFORM_TOPICS))]
+        self._platform_names = [pub.topic_name for pub in self.platform_publishers]
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                                      OUTPUT_QOS_PROFILE)
         in_qos = input_qos(self.values['input_depth'])
@@ -109,6 +115,9 @@ class GyroPlatformNode(Node):
             AccelStamped, ACCELERATION_TOPIC, self._on_acceleration, in_qos, raw=True)
         self.sub_fix = self.create_subscription(NavSatFix, FIX_TOPIC, self._on_fix, in_qos,
                                                 raw=True)
+        self._input_names = {VELOCITY: self.sub_velocity.topic_name,
+                             ACCELERATION: self.sub_acceleration.topic_name,
+                             FIX: self.sub_fix.topic_name}
 
         self.received = 0
         self.published = 0
@@ -117,6 +126,7 @@ class GyroPlatformNode(Node):
         self.last_step_error: str | None = None
         self.last_row: np.ndarray | None = None
         self.last_stamp_ns: int | None = None
+        self._events_seen = 0
         self._rejected_seen = 0
         self._resets_seen = 0
         self._gaps_seen = 0
@@ -152,6 +162,11 @@ class GyroPlatformNode(Node):
             self.get_logger().info(f'recording into {recording.path}')
         return recording
 
+    def _on_matched(self, which: int):
+        def matched(info) -> None:
+            self._readers[which] = info.current_count
+        return matched
+
     def _on_set_parameters(self, params) -> SetParametersResult:
         for p in params:
             if p.name == 'frame_id':
@@ -167,23 +182,21 @@ class GyroPlatformNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _record(self, topic: str, data) -> None:
-        if self.recording is not None:
-            self.recording.write(topic, data, self.get_clock().now().nanoseconds)
+        self.recording.write(topic, data, self.get_clock().now().nanoseconds)
 
     def _on_velocity(self, data: bytes) -> None:
         self.received += 1
-        self._record(self.sub_velocity.topic_name, data)
         self._take(VELOCITY, data, STAMPED_VECTOR)
 
     def _on_acceleration(self, data: bytes) -> None:
-        self._record(self.sub_acceleration.topic_name, data)
         self._take(ACCELERATION, data, STAMPED_VECTOR)
 
     def _on_fix(self, data: bytes) -> None:
-        self._record(self.sub_fix.topic_name, data)
         self._take(FIX, data, NAVSATFIX)
 
     def _take(self, kind: int, data: bytes, layout: int) -> None:
+        if self.recording is not None:
+            self._record(self._input_names[kind], data)
         status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout)
         if status == FOREIGN:
             decoded = _foreign(kind, data)
@@ -204,7 +217,9 @@ class GyroPlatformNode(Node):
             self.get_logger().error(f'simulator failed: {self.last_step_error}',
                                     throttle_duration_sec=LOG_THROTTLE_S)
             return
-        self._log_input_problems()
+        if self.gate.events != self._events_seen:
+            self._events_seen = self.gate.events
+            self._log_input_problems()
         for k in range(released.count):
             self._publish(int(released.ns[k]), released.rows[k])
 
@@ -212,12 +227,13 @@ class GyroPlatformNode(Node):
     def _publish(self, ns: int, row: np.ndarray) -> None:
         recording = self.recording is not None
         for which, pub in enumerate(self.platform_publishers):
-            if recording or pub.get_subscription_count():
+            if recording or self._readers[which]:
                 data = self.encoder.encode(which, ns, row)
                 pub.publish(data)
-                self._record(pub.topic_name, data)
+                if recording:
+                    self._record(self._platform_names[which], data)
         self.published += 1
-        self.last_row, self.last_stamp_ns = row, ns
+        self.last_row, self.last_stamp_ns = row.copy(), ns
 
     def _log_input_problems(self) -> None:
         gate = self.gate
@@ -274,7 +290,8 @@ class GyroPlatformNode(Node):
         was_failed = rec is not None and rec.writer is not None and rec.failed
         msg = to_message(self.snapshot(), self.get_clock().now().to_msg())
         self.pub_diagnostics.publish(msg)
-        self._record(self.pub_diagnostics.topic_name, msg)
+        if rec is not None:
+            self._record(self.pub_diagnostics.topic_name, msg)
         if rec is not None and rec.failed and not was_failed:
             self.get_logger().error(f'{rec.error}; still simulating and publishing')
 

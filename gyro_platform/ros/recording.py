@@ -15,6 +15,8 @@ import os
 import threading
 import time
 
+from gyro_platform.bag.writer import BagWriter
+
 
 def default_bag_path(cwd: str | None = None, prefix: str = 'gyro_platform') -> str:
     """``<cwd>/bags/<prefix>_<YYYYmmdd-HHMMSS>`` (suffixed ``_1``, ``_2``... if taken)."""
@@ -47,7 +49,6 @@ class NodeRecording:
         self.open_error: str | None = None
         self._lock = threading.Lock()  # write/flush/close may come from a ticker thread
         try:
-            from gyro_platform.bag.writer import BagWriter
             self.writer = BagWriter(self.path, flush_period_s=1.0)
             for topic, msg_type, qos in topics:
                 self.writer.add_topic(topic, msg_type, qos)

@@ -32,11 +32,21 @@ MEMBER_CHUNK = 64
 
 
 @jit_inline
-def _checked(mem, t, ve, vn, vu, has_a, ae, an, au):
-    """:func:`check_sample` against the simulator in ``mem`` (no fix)."""
+def _checked(mem, t, vel, acc, has_acc, pos, has_pos, i):
+    """
+    :func:`check_sample` of sample i against the simulator in ``mem``.
+
+    Returns (status, value, acceleration row, fix flag, fix row).  The flags are computed, not
+    constants: numba would compile another copy of begin_sample for a literal False.
+    """
     started = mem[M_COUNT] != 0.0
     t_last = mem[M_T + int(mem[M_COUNT]) - 1] if started else 0.0
-    return check_sample(t, t_last, started, ve, vn, vu, has_a, ae, an, au, False, 0.0, 0.0)
+    ia = i if has_acc else 0
+    ip = i if has_pos else 0
+    fix = has_pos and not math.isnan(pos[ip, 0])
+    st, val = check_sample(t[i], t_last, started, vel[i, 0], vel[i, 1], vel[i, 2], has_acc,
+                           acc[ia, 0], acc[ia, 1], acc[ia, 2], fix, pos[ip, 0], pos[ip, 1])
+    return st, val, ia, fix, ip
 
 
 # =========================================================================== one simulator
@@ -64,25 +74,24 @@ def run_samples(cfg_vec, mem, t, vel, acc, has_acc, pos, has_pos, count, rows):
 
 
 @jit
-def reckon(cfg_vec, mem, t, vel, acc, has_acc, count, lat, lon):
+def reckon(cfg_vec, mem, t, vel, acc, has_acc, pos, has_pos, count, lat, lon):
     """
     Dead reckoning over samples [0, count): latitude, longitude (deg) of the track.
 
-    The same base motion and RK4 track as the simulator's; ``cfg_vec`` needs only the Earth
-    and the step (any trihedron but the fixed one).  ``mem`` carries the state from call to
-    call.  Returns (status, index of the failing sample or count).
+    The same base motion and RK4 track as the simulator's, fixes included (pos as in
+    :func:`run_samples`); ``cfg_vec`` needs only the Earth and the step (any trihedron but
+    the fixed one).  ``mem`` carries the state from call to call.  Returns (status, index of
+    the failing sample or count).
     """
     cfg = config_tuple(cfg_vec)
     for i in range(count):
-        ia = i if has_acc else 0
-        ae, an = acc[ia, 0], acc[ia, 1]
-        st, val = _checked(mem, t[i], vel[i, 0], vel[i, 1], vel[i, 2], has_acc, ae, an,
-                           acc[ia, 2])
+        st, val, ia, fix, ip = _checked(mem, t, vel, acc, has_acc, pos, has_pos, i)
         if st != OK:
             mem[M_ERRVAL] = val
             return st, i
         st, first, t_prev, count_h, ae, an, hc, n, h, tail, anchor, kin, _ = begin_sample(
-            cfg, mem, t[i], vel[i, 0], vel[i, 1], has_acc, ae, an, False, 0.0, 0.0)
+            cfg, mem, t[i], vel[i, 0], vel[i, 1], has_acc, acc[ia, 0], acc[ia, 1], fix,
+            pos[ip, 0], pos[ip, 1])
         if st != OK:
             return st, i
         if not first:
@@ -94,7 +103,7 @@ def reckon(cfg_vec, mem, t, vel, acc, has_acc, count, lat, lon):
                     mem[M_ERRVAL] = val
                     return st, i
             st, tail, _ = end_sample(cfg, mem, count_h, ae, an, hc, t[i] - t_prev, tail,
-                                     anchor, kin, False, 0.0, 0.0)
+                                     anchor, kin, fix, pos[ip, 0], pos[ip, 1])
             if st != OK:
                 return st, i
         lat[i], lon[i] = degrees_lat_lon(tail[1], tail[2])
@@ -103,7 +112,8 @@ def reckon(cfg_vec, mem, t, vel, acc, has_acc, count, lat, lon):
 
 # =========================================================================== ensembles
 @jit
-def track_block(cfg_vec, mem, t, vel, acc, has_acc, i0, count, kin, info, init_kin):
+def track_block(cfg_vec, mem, t, vel, acc, has_acc, pos, has_pos, i0, count, kin, info,
+                init_kin):
     """
     Compute the shared base motion of an ensemble over samples i0.. (``count`` at most).
 
@@ -118,15 +128,13 @@ def track_block(cfg_vec, mem, t, vel, acc, has_acc, i0, count, kin, info, init_k
     capacity = kin.shape[0]
     for s in range(count):
         i = i0 + s
-        ia = i if has_acc else 0
-        ae, an = acc[ia, 0], acc[ia, 1]
-        st, val = _checked(mem, t[i], vel[i, 0], vel[i, 1], vel[i, 2], has_acc, ae, an,
-                           acc[ia, 2])
+        st, val, ia, fix, ip = _checked(mem, t, vel, acc, has_acc, pos, has_pos, i)
         if st != OK:
             return st, val, s, steps
         started = mem[M_STARTED] != 0.0
         st, first, t_prev, count_h, ae, an, hc, n, h, tail, anchor, k, k0 = begin_sample(
-            cfg, mem, t[i], vel[i, 0], vel[i, 1], has_acc, ae, an, False, 0.0, 0.0)
+            cfg, mem, t[i], vel[i, 0], vel[i, 1], has_acc, acc[ia, 0], acc[ia, 1], fix,
+            pos[ip, 0], pos[ip, 1])
         if st != OK:
             return st, mem[M_ERRVAL], s, steps
         if steps + n > capacity:  # an interval commits nothing in begin_sample: redo it later
@@ -151,7 +159,7 @@ def track_block(cfg_vec, mem, t, vel, acc, has_acc, i0, count, kin, info, init_k
                     for q in range(KIN_SIZE):
                         kin[steps + j, g, q] = kins[g][q]
             st, tail, hal = end_sample(cfg, mem, count_h, ae, an, hc, t[i] - t_prev, tail,
-                                       anchor, k, False, 0.0, 0.0)
+                                       anchor, k, fix, pos[ip, 0], pos[ip, 1])
             if st != OK:
                 return st, mem[M_ERRVAL], s, steps
         info[s, I_N], info[s, I_H], info[s, I_K] = n, h, steps

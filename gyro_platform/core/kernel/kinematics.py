@@ -351,7 +351,7 @@ def kept_kinematics(mem):
             mem[k + 12], mem[k + 13], mem[k + 14], mem[k + 15])
 
 
-@jit_inline
+@jit  # one compiled copy for every caller: a third of the compile time, as fast
 def kinematics_at(cfg, hc, tau, psi_free, lat, anchor):
     """:func:`kinematics` at tau s into the interval for the track (ψ_free, φ)."""
     ve, vn, dve, dvn, ddve, ddvn = hermite(hc, tau)

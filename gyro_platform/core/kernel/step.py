@@ -53,7 +53,7 @@ def config_tuple(cfg):
 
 
 # =========================================================================== the track
-@jit
+@jit_inline
 def track_step(cfg, hc, tau, h, tau_end, tail, anchor, kin):
     """
     One RK4 step of the track (ψ_free, φ, L), and the kinematics at its stages.
