@@ -346,7 +346,8 @@ def run_case(receiver: Receiver, env: dict, rate_hz: float, duration_s: float,
 
 # ---------------------------------------------------------------------------- table
 COLUMNS = (('target', '{}'), ('executor', '{}'), ('rate_hz', '{:g}'), ('input_hz', '{:.1f}'),
-           ('sent', '{}'), ('received', '{}'), ('lost', '{}'), ('duplicates', '{}'), ('reordered', '{}'),
+           ('sent', '{}'), ('received', '{}'), ('lost', '{}'), ('duplicates', '{}'),
+           ('reordered', '{}'),
            ('p50_us', '{:.0f}'), ('p99_us', '{:.0f}'), ('max_us', '{:.0f}'),
            ('cpu_pct', '{:.1f}'), ('exit_code', '{}'), ('exit_s', '{:.2f}'),
            ('late_p99_ms', '{:.2f}'), ('load1', '{:.2f}'))
