@@ -63,7 +63,8 @@ class EnsembleResult:
 
 def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=None,
                       position=None, *, initial_error=None, initial_error_rate=None,
-                      overrides: dict | None = None, keep: str = 'summary') -> EnsembleResult:
+                      overrides: dict | None = None, keep: str = 'summary',
+                      member_index=None) -> EnsembleResult:
     """
     Simulate M platforms over one sampled base motion (compiled, parallel over members).
 
@@ -83,6 +84,11 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
         sweep of the tuning ratio I1/(lm R).
     keep : {'summary', 'tilt', 'all'}
         What per-sample outputs to keep: none (memory O(M)), the tilt (M, N), or everything.
+    member_index : (M,) array_like of int, optional
+        The members' indices in a larger campaign (default 0 .. M-1): error messages name
+        members by them, and a member's random streams (the instrument errors' noise) derive
+        from ``noise_seed`` and its index, so that its result does not depend on how the
+        campaign is split into ensembles.
 
     Raises
     ------
@@ -99,8 +105,14 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
     if n == 0:
         raise ValueError('an ensemble needs at least one sample')
     members = _member_parameters(params, initial_error, initial_error_rate, overrides)
-    cfgs = np.array([_config(p, i) for i, p in enumerate(members)])
     m_count = len(members)
+    index = np.arange(m_count) if member_index is None else \
+        np.asarray(member_index, dtype=np.int64).reshape(-1)
+    if index.shape != (m_count,):
+        raise ValueError(f'member_index must have one index per member ({m_count}), got '
+                         f'{index.shape}')
+    members = [_validated(p, int(index[i])) for i, p in enumerate(members)]
+    cfgs = np.array([_config(p, int(index[i])) for i, p in enumerate(members)])
     res = EnsembleResult(
         t=t.copy(), latitude=np.zeros(n), longitude=np.zeros(n), max_tilt=np.zeros(m_count),
         max_tilt_time=np.zeros(m_count), final_orientation=np.zeros((m_count, 4)),
@@ -117,8 +129,8 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
         groups.setdefault(key, []).append(i)
     motion = (t, vel, np.zeros((1, 3)) if acc is None else acc, acc is not None,
               np.zeros((1, 2)) if pos is None else pos, pos is not None)
-    for g, index in enumerate(groups.values()):
-        _run_group(members[index[0]], cfgs, np.array(index), motion, keep, res,
+    for g, rows in enumerate(groups.values()):
+        _run_group(members[rows[0]], cfgs, np.array(rows), index[rows], motion, keep, res,
                    track_outputs=(g == 0))
     return res
 
@@ -150,11 +162,16 @@ def _member_parameters(params, initial_error, initial_error_rate, overrides) -> 
         for name, col in columns.items():
             value = col[i]
             p[name] = value.tolist() if isinstance(value, np.ndarray) else value.item()
-        try:
-            members.append(validate_params(p))
-        except ParameterError as err:
-            raise ParameterError(err.name, f'member {i}: {err}') from None
+        members.append(p)
     return members
+
+
+def _validated(p: dict, member: int) -> dict:
+    """One member's parameters, validated; the error names the member."""
+    try:
+        return validate_params(p)
+    except ParameterError as err:
+        raise ParameterError(err.name, f'member {member}: {err}') from None
 
 
 def _config(p: dict, member: int) -> np.ndarray:
@@ -165,9 +182,9 @@ def _config(p: dict, member: int) -> np.ndarray:
         raise ParameterError(err.name, f'member {member}: {err}') from None
 
 
-def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, motion: tuple, keep, res,
-               track_outputs: bool) -> None:
-    """Run the members ``index`` (which share their track parameters) into ``res``."""
+def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, names: np.ndarray, motion: tuple,
+               keep, res, track_outputs: bool) -> None:
+    """Run the members ``index`` (rows; ``names``: their member indices) into ``res``."""
     t, vel, acc, has_acc, pos, has_pos = motion
     n = t.shape[0]
     cfg_g = np.ascontiguousarray(cfgs[index])
@@ -222,7 +239,7 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, motion: tuple, keep
             m = failed[0]
             cause = kernel_error(int(status.flat[m]), float(fail.flat[m]),
                                  two_h=float(cfg_g[m, C_TWO_H]))
-            raise ParameterError('angular_momentum', f'member {int(index[m])}: '
+            raise ParameterError('angular_momentum', f'member {int(names[m])}: '
                                  + str(cause).split(': ', 1)[1])
         done += count
     best = best.transpose(1, 0, 2).reshape(3, -1)[:, :m_count]
