@@ -98,6 +98,46 @@ def _ros_parameters(doc: Any, path: str, node_name: str) -> dict:
     return merged
 
 
+def _read_params_document(path: str):
+    """Read the YAML document of a params file; ParameterError (one line) for any problem."""
+    try:
+        with open(path, encoding='utf-8') as f:
+            return yaml.safe_load(f)
+    except OSError as err:
+        raise ParameterError('params', f'cannot read {path}: {err.strerror or err}') from None
+    except UnicodeDecodeError:
+        raise ParameterError('params', f'{path}: not a text file (not UTF-8): expected a ROS '
+                                       'parameters YAML file') from None
+    except yaml.YAMLError as err:
+        first = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ParameterError('params', f'{path}: invalid YAML ({first})') from None
+
+
+def check_params_file(path: str, node_name: str = NODE_NAME) -> None:
+    """
+    Refuse a ``--params-file`` the node would otherwise start with silently.
+
+    rclpy applies a params file quietly even when it is empty or holds nothing for the node;
+    the node calls this first.  Raises ParameterError (one line) for an unreadable, binary,
+    malformed or empty file, or one without a ``ros__parameters`` block for ``node_name``
+    (or ``/**``).
+    """
+    doc = _read_params_document(path)
+    _ros_parameters(doc, str(path), node_name)
+    names = []
+
+    def walk(node: dict, path_names: tuple) -> None:
+        for key, value in node.items():
+            if key == 'ros__parameters':
+                names.append(path_names[-1] if path_names else '')
+            elif isinstance(value, dict):
+                walk(value, path_names + (str(key),))
+    walk(doc, ())
+    if not any(n.strip('/') in (node_name, '**') for n in names):
+        raise ParameterError('params', f"{path}: no block for node '{node_name}' (blocks for: "
+                             f"{', '.join(map(repr, names))}); name it {node_name}: or /**:")
+
+
 def load_params_file(path: str, specs=NODE_PARAMETERS, node_name: str = NODE_NAME) -> dict:
     """
     Parameter values from a ROS params file (``config/*.yaml`` format), validated.
@@ -112,17 +152,7 @@ def load_params_file(path: str, specs=NODE_PARAMETERS, node_name: str = NODE_NAM
         naming the parameter).
 
     """
-    try:
-        with open(path, encoding='utf-8') as f:
-            doc = yaml.safe_load(f)
-    except OSError as err:
-        raise ParameterError('params', f'cannot read {path}: {err.strerror or err}') from None
-    except UnicodeDecodeError:
-        raise ParameterError('params', f'{path}: not a text file (not UTF-8): expected a ROS '
-                                       'parameters YAML file') from None
-    except yaml.YAMLError as err:
-        first = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise ParameterError('params', f'{path}: invalid YAML ({first})') from None
+    doc = _read_params_document(path)
     given = _ros_parameters(doc, str(path), node_name)
     known = {spec.name for spec in specs}
     unknown = sorted(str(k) for k in given if k not in known and k not in BUILTIN_NAMES)

@@ -26,9 +26,10 @@ import time
 from gyro_platform.bag.cdr import NAVSATFIX, stamped_size, STAMPED_VECTOR
 from gyro_platform.bag.chunks import (ACCELERATION, build_chunk, ChunkDecoder, Events, FIX,
                                       INDEX_HEAD, MESSAGE_HEAD, message_indexes, OTHER,
-                                      record_buffers, VELOCITY)
+                                      VELOCITY)
+from gyro_platform.bag.data_section import DataSection
 from gyro_platform.bag.reader import BagInfo, BagReader, BagReadError
-from gyro_platform.bag.schemas import message_class
+from gyro_platform.bag.schemas import message_class, SchemaError
 from gyro_platform.bag.writer import BagExistsError, ChunkWriter, INCOMPLETE_KEY, PARAMETERS_KEY
 from gyro_platform.config import core_params, gate_values, node_values
 from gyro_platform.core.gate import COUNTERS, Gate
@@ -55,13 +56,17 @@ class ReplaySummary:
 
     input: str  # noqa: A003 -- a dataclass field (the input bag), not a shadowed builtin
     output: str
-    messages: int = 0
+    messages: int = 0               # messages read
     input_samples: int = 0          # velocity + acceleration + fix messages given to the gate
     states: int = 0
     wall_s: float = 0.0
     counters: dict = field(default_factory=dict)
     undecodable: dict = field(default_factory=dict)   # topic -> gate inputs that did not decode
     unknown_channel: int = 0        # messages of channels the file never declared (not copied)
+    uncopied: dict = field(default_factory=dict)      # topic -> messages read, not copied
+    uncopied_why: dict = field(default_factory=dict)  # topic -> why not (a type unknown)
+    summary_count: int = 0          # messages the input's summaries count
+    skipped: list = field(default_factory=list)   # records skipped for their opcode, a line
 
     def text(self) -> str:
         """Return a few human lines for the terminal."""
@@ -78,6 +83,16 @@ class ReplaySummary:
         if self.unknown_channel:
             lines.append(f'  {self.unknown_channel} message(s) of undeclared channels: not '
                          'copied')
+        for topic, n in self.uncopied.items():
+            why = ("replaced by this replay's" if topic in OUTPUT_TOPICS else
+                   self.uncopied_why.get(topic, "the input's summary does not list the "
+                                                'topic (gyro-platform bag repair rebuilds it)'))
+            lines.append(f'  {n} message(s) on {topic} not copied: {why}')
+        lines += [f'  {line}' for line in self.skipped]
+        read = self.messages + self.unknown_channel
+        if self.summary_count > read:
+            lines.append(f"  the input's summary counts {self.summary_count} messages, its "
+                         f'data section holds {read}: {self.summary_count - read} missing')
         return '\n'.join(lines)
 
 
@@ -97,6 +112,15 @@ def _fallback(msg_type: str, kind: int):
         v = (m.twist if kind == VELOCITY else m.accel).linear
         return ns, v.x, v.y, v.z
     return decode
+
+
+def _offered_qos(text: str) -> list | None:
+    """Read a channel's offered_qos_profiles YAML: a list, or None if empty or unreadable."""
+    try:
+        qos = yaml.safe_load(text) if text else None
+    except yaml.YAMLError:
+        return None
+    return qos if isinstance(qos, list) and qos else None
 
 
 def _check_topics(info: BagInfo, path: str, topics: dict[int, str]) -> None:
@@ -212,9 +236,11 @@ def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topi
     out_ids: dict[str, int] = {}
     for t in info.topics.values():
         if t.name not in OUTPUT_TOPICS:
-            qos = yaml.safe_load(t.offered_qos) if t.offered_qos else None
-            out_ids[t.name] = writer.add_topic(t.name, t.type,
-                                               qos if isinstance(qos, list) and qos else None)
+            try:
+                out_ids[t.name] = writer.add_topic(t.name, t.type, _offered_qos(t.offered_qos),
+                                                   t.definition, t.type_hash)
+            except SchemaError as err:       # no definition here nor in the bag
+                summary.uncopied_why[t.name] = str(err)
     for topic, msg_type in zip(OUTPUT_TOPICS, PLATFORM_TYPES):
         out_ids[topic] = writer.add_topic(topic, msg_type, OUTPUT_QOS)
     builder = _ChunkBuilder(writer, frame_id, np.array([out_ids[t] for t in OUTPUT_TOPICS]),
@@ -223,20 +249,32 @@ def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topi
     bar = _progress_bar(info.message_count, progress)
     t0 = time.perf_counter()
     try:
+        summary.summary_count = info.message_count
         for file in reader.files:
             decoder = ChunkDecoder(kinds, fallback, file)
             chan_out = np.full(65536, -1, dtype=np.int64)
-            for data in record_buffers(file):
-                ev = decoder.decode(data)
+            section = DataSection(file)
+            for records in section.buffers():
+                ev = decoder.decode(records)
                 for cid, topic in decoder.topic_of.items():
                     chan_out[cid] = -1 if topic in OUTPUT_TOPICS else out_ids.get(topic, -1)
                 summary.input_samples += int(np.count_nonzero(ev.kind[:ev.count] != OTHER))
                 released = gate.feed(ev.kind, ev.ns, ev.vals, ev.count)
                 builder.write(ev, chan_out, released)
+                chans = ev.chan[:ev.count]
+                lost = chans[chans >= 0]
+                lost = lost[chan_out[lost] < 0]
+                if len(lost):
+                    ids, counts = np.unique(lost, return_counts=True)
+                    for cid, n in zip(ids.tolist(), counts.tolist()):
+                        topic = decoder.topic_of[cid]
+                        summary.uncopied[topic] = summary.uncopied.get(topic, 0) + n
                 summary.messages += ev.count
                 summary.states += released.count
                 if bar is not None:
                     bar.update(ev.count)
+            if section.unexpected:
+                summary.skipped.append(section.unexpected_text())
             summary.unknown_channel += decoder.unknown_channel
             for topic, n in decoder.undecodable.items():
                 summary.undecodable[topic] = summary.undecodable.get(topic, 0) + n
@@ -289,8 +327,9 @@ class _ChunkBuilder:
         n_index = message_indexes(idx_chan, idx_log, idx_off, m, self.n_channels, indexes,
                                   offsets)
         counts = np.bincount(idx_chan[:m], minlength=self.n_channels + 1)
+        logs = idx_log[:m].view(np.uint64)      # MCAP log times are uint64 (2**64 - 1 occurs)
         self.writer.write_chunk(out[:size], indexes[:n_index], offsets, counts,
-                                int(idx_log[:m].min()), int(idx_log[:m].max()))
+                                int(logs.min()), int(logs.max()))
 
 
 def _main_thread() -> bool:

@@ -80,3 +80,26 @@ def test_tmpfs_fills_up(tiny_tmpfs):
     msgs = list(BagReader(out).messages())
     assert len(msgs) == result.messages
     assert [m[2] for m in msgs] == [1_000_000 + i for i in range(len(msgs))]
+
+
+def test_tmpfs_fills_up_between_flushes(tiny_tmpfs):
+    """
+    The node's case: chunks go out by size, not by flush; ``on_disk`` is what repair recovers.
+
+    (A chunk that met ENOSPC half-written is lost; the messages counted on disk are exactly
+    those of the chunks that got out before it.)
+    """
+    bag = tiny_tmpfs / 'full'
+    w = BagWriter(bag, flush_period_s=3600.0)
+    w.add_topic(TOPIC, 'geometry_msgs/msg/TwistStamped', None)
+    n = 40_000
+    fill(w, n)
+    assert w.failed and 'No space left on device' in w.error
+    on_disk = w.on_disk
+    assert w.written == on_disk > 0 and w.written + w.dropped == n
+    w.close()
+    out = tiny_tmpfs.parent / 'rescued'
+    out.mkdir()
+    (out / 'full_0.mcap').write_bytes((bag / 'full_0.mcap').read_bytes())
+    (result,) = repair_bag(out)
+    assert result.messages == on_disk

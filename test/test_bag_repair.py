@@ -110,11 +110,14 @@ def test_cli_info_and_repair(demo, capsys):
     out = capsys.readouterr().out
     assert 'recovered' in out and '.truncated' in out
     assert main(['info', str(demo)]) == 0
-    # repairing again changes nothing and keeps the previous metadata as .orig
+    capsys.readouterr()
+    # repairing again changes nothing: no file is rebuilt or rewritten
+    before = {f: (demo / f).read_bytes() for f in os.listdir(demo)}
     assert main(['bag', 'repair', str(demo)]) == 0
-    assert 'nothing to repair' in capsys.readouterr().out
-    assert sorted(os.listdir(demo)) == ['demo_0.mcap', 'demo_0.mcap.truncated', 'metadata.yaml',
-                                        'metadata.yaml.orig']
+    out = capsys.readouterr().out
+    assert out.count('nothing to repair') == 2, out     # the .mcap and metadata.yaml
+    assert {f: (demo / f).read_bytes() for f in os.listdir(demo)} == before
+    assert sorted(before) == ['demo_0.mcap', 'demo_0.mcap.truncated', 'metadata.yaml']
 
 
 @pytest.mark.parametrize('argv', [['--help'], ['info', '--help'], ['bag', '--help'],

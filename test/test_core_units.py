@@ -92,20 +92,23 @@ def test_kernel_quaternions_match_scipy():
         assert np.allclose(kq.swing_twist(*q, tilt), quat.swing_twist(q), atol=1e-14)
 
 
+T0 = 20.0     # the stamps of test_gate_policy are T0 + its times: a loop back stays after 1970
+
+
 def ns(seconds: float) -> int:
-    return round(seconds * 1e9)
+    return round((seconds + T0) * 1e9)
 
 
 def stamps(released) -> list[float]:
-    return [int(x) / 1e9 for x in released.ns[:released.count]]
+    return [round(int(x) / 1e9 - T0, 9) for x in released.ns[:released.count]]
 
 
 def test_gate_policy():
     """The gate's rules, one event at a time, with the counters and what each releases."""
     gate = Gate({}, {'max_speed': 100.0, 'max_acceleration': 10.0, 'max_gap': 1.0,
                      'reset_threshold': 5.0, 'max_bridge': 50.0})
-    assert gate.push(VELOCITY, 0, 1, 0, 0).count == 1
-    dup = gate.push(VELOCITY, 0, 1, 0, 0)
+    assert gate.push(VELOCITY, ns(0), 1, 0, 0).count == 1
+    dup = gate.push(VELOCITY, ns(0), 1, 0, 0)
     assert dup.count == 0 and gate.counters['rejected_duplicate'] == 1
     assert 'duplicate' in gate.last_rejection
     assert gate.push(VELOCITY, ns(0.5), float('nan'), 0, 0).count == 0
@@ -136,7 +139,7 @@ def test_gate_policy():
     last = gate.flush()                                              # end of input releases it
     assert stamps(last) == [-10.0] and last.rows[0, O_T] == 0.0     # a new time origin
     (state,) = last.states()
-    assert state.stamp_ns == ns(-10.0) and state.t == -10.0
+    assert state.stamp_ns == ns(-10.0) and state.t == T0 - 10.0
     assert gate.flush().count == 0
     jumped = gate.push(VELOCITY, ns(1e6), 1, 0, 0)                   # forward beyond max_bridge
     assert gate.counters['resets'] == 2 and 'jumped forward' in gate.last_rejection
@@ -146,6 +149,66 @@ def test_gate_policy():
     assert gate.counters['rejected_fix'] == 2
     assert gate.push(FIX, 0, 10.0, 0, -1).count == 0                 # NavSatStatus NO_FIX
     assert gate.counters['no_fix'] == 1
+    for kind in (VELOCITY, ACCELERATION, FIX):                       # before 1970
+        assert gate.push(kind, -1, 1.0, 0, 0).count == 0
+    assert gate.counters['rejected_stamp'] == 3 and 'before 1970' in gate.last_rejection
     # accepted: 0, 0.5, 3.0, 3.1, 3.2, 3.3, 3.4, -10, 1e6; rejected: duplicate, NaN, speed,
-    # backwards, acceleration, two fixes
-    assert gate.counters['accepted'] == 9 and gate.rejected == 7
+    # backwards, acceleration, two fixes, three stamps before 1970
+    assert gate.counters['accepted'] == 9 and gate.rejected == 10
+
+
+def test_gate_estimates_the_samples_lost_before_it():
+    """A 100 Hz stream with 3 + 7 samples lost: the stamps' steps say so (missing_estimated)."""
+    gate = Gate({}, {'max_gap': 1.0})
+    lost = {20, 21, 22, 50, 51, 52, 53, 54, 55, 56}
+    for k in range(100):
+        if k not in lost:
+            gate.push(VELOCITY, k * 10_000_000 + (k % 3) * 100_000, 5.0, 0.0, 0.0)  # jitter
+    assert gate.counters['missing_estimated'] == len(lost)
+    assert gate.counters['accepted'] == 100 - len(lost)
+    assert gate.nominal_rate_hz == pytest.approx(100.0, rel=0.02)
+
+
+def test_gate_follows_a_change_of_rate():
+    """
+    A change of rate: losses until the new rate holds the window, then none.
+
+    100 Hz for 50 steps, then 50 Hz: the slower steps count as one loss each until fewer than
+    three 10 ms steps remain among the last STEP_WINDOW (64) steps, at step 112; from then on
+    the rate is 50 Hz and nothing more is missing: 112 - 50 = 62 losses, no more.
+    """
+    from gyro_platform.core.gate import STEP_WINDOW
+    assert STEP_WINDOW == 64
+    gate = Gate({}, {'max_gap': 1.0})
+    ns = 0
+    for k in range(51):
+        gate.push(VELOCITY, ns, 5.0, 0.0, 0.0)
+        ns += 10_000_000
+    ns += 10_000_000
+    for k in range(300):
+        gate.push(VELOCITY, ns, 5.0, 0.0, 0.0)
+        ns += 20_000_000
+    assert gate.counters['missing_estimated'] == 62
+    assert gate.nominal_rate_hz == pytest.approx(50.0)
+
+
+@pytest.mark.parametrize('keep', [0.9, 0.4, 0.15])
+def test_gate_estimates_sparse_losses(keep):
+    """
+    A 100 Hz stream of which a random fraction arrives, with bursts of loss: exact count.
+
+    ``keep`` of the samples arrive (independently), and 5 bursts of 50 to 300 samples are
+    lost whole; even at 15 % the single steps are frequent enough for the nominal interval.
+    """
+    rng = np.random.default_rng(7)
+    n = 20_000
+    arrive = rng.random(n) < keep
+    for start in rng.integers(100, n - 400, size=5):
+        arrive[start:start + rng.integers(50, 300)] = False
+    arrive[0] = arrive[-1] = True
+    gate = Gate({}, {'max_gap': 10.0})
+    for k in np.flatnonzero(arrive):
+        gate.push(VELOCITY, 10**9 + int(k) * 10_000_000, 5.0, 0.0, 0.0)
+    assert gate.counters['accepted'] == arrive.sum()
+    assert gate.missing_estimated == n - arrive.sum()
+    assert gate.nominal_rate_hz == pytest.approx(100.0, rel=1e-12)

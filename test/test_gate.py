@@ -4,8 +4,9 @@ The input gate (core/gate.py, a kernel over event arrays) equals the reference g
 Random event streams with every anomaly the gate knows (non-finite values, speeds and
 accelerations above the limits, also exactly at them, duplicates, small steps back, loops
 and forward jumps that restart, gaps, missing, early, late, repeated and unmatched
-accelerations, fixes valid, invalid, NO_FIX and polar) go message by message through the
-reference gate (test/reference/input_gate.py, plain Python) feeding the streaming Simulator,
+accelerations, fixes valid, invalid, NO_FIX and polar, stamps before 1970) go message by
+message through the reference gate (test/reference/input_gate.py, plain Python) feeding the
+streaming Simulator,
 and in random batches through the production gate: identical counters, identical released
 samples (same stamps, in order), and states within 1e-12.
 """
@@ -74,13 +75,16 @@ def random_stream(rng, n=1500):
             add(FIX, ns, [10.0 + tt * 1e-4, 20.0, 0.0])
         elif r < 0.035:
             add(FIX, ns, [float(rng.choice([95.0, 89.95, np.nan])), 0.0, 0.0])  # rejected_fix
-        elif r < 0.037:
+        elif r < 0.038:
             add(FIX, ns, [10.0, 20.0, -1.0])                       # NavSatStatus NO_FIX
-        elif r < 0.039:
+        elif r < 0.040:
             add(FIX, ns, [89.89999, 0.0, 0.0])                     # next to the pole: the
             #                                                        track crosses the limit
         if rng.random() < 0.01:
             add(OTHER, ns, [0.0, 0.0, 0.0])
+        if rng.random() < 0.006:                                   # before 1970
+            add(int(rng.choice([VELOCITY, ACCELERATION, FIX])), -int(rng.integers(1, 10**10)),
+                [1.0, 0.0, 0.0])
         if rng.random() < 0.003:                                   # accelerations that never
             for j in range(70):                                    # meet their velocity
                 add(ACCELERATION, ns + 10**9 * 3600 + j, a)
@@ -144,7 +148,7 @@ def test_gate_equals_reference_gate(seed, params):
     for key in ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
                 'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'gaps', 'resets',
                 'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix',
-                'rejected_kinematics'):
+                'rejected_kinematics', 'missing_estimated', 'rejected_stamp'):
         assert py_counters[key] > 0, key
     assert len(c_states) == len(py_states) == py_counters['accepted']
     assert [ns for ns, _ in c_states] == [ns for ns, _ in py_states]

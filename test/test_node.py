@@ -325,3 +325,81 @@ def test_best_effort_publisher_matches(launch, ros):
     ros.destroy(pub)
     ros.destroy(out.subscription)
     assert node.stop() == 0
+
+
+@pytest.mark.parametrize('content, why', [
+    (b'', 'empty'),
+    (b'\x89PNG\r\n\x1a\n\x00\x00', 'not UTF-8'),
+    (b'gyro_platform_node:\n  ros__parameters: [1, 2\n', 'invalid YAML'),
+    (b'other_node:\n  ros__parameters:\n    max_step: 0.5\n', 'no block for node'),
+])
+def test_bad_params_files_exit_nonzero_with_one_line(launch, tmp_path, content, why):
+    """An empty, binary, malformed or foreign params file: exit 2, one line (rclpy is silent)."""
+    path = tmp_path / 'params.yaml'
+    path.write_bytes(content)
+    node = launch('gyro_platform_node', '--ros-args', '--params-file', str(path))
+    assert node.wait(timeout=START_S) == 2
+    lines = [line for line in node.stderr().splitlines() if line.strip()]
+    assert len(lines) == 1, node.logs()
+    assert lines[0].startswith("gyro_platform_node: invalid parameter 'params'")
+    assert why in lines[0]
+
+
+def test_absurd_stamps_cost_bounded_work_and_the_node_stays_responsive(launch, io, ros):
+    """
+    A velocity stamped sec = 2**31 - 1, then a jump back, then 1e6 s ahead: restarts, not hangs.
+
+    Each stamp beyond max_bridge (600 s) restarts the simulation at it; the node answers every
+    sample and /diagnostics keeps ticking; SIGTERM ends it at once.
+    """
+    node = launch('gyro_platform_node', '--ros-args', '-p', 'diagnostics_period:=0.2')
+    io.wait_matched(node)
+    good = [10.0, 5.0, 0.0]
+    script = [Time(sec=100 + k // 10, nanosec=(k % 10) * 100_000_000) for k in range(10)]
+    script += [Time(sec=2**31 - 1, nanosec=0), Time(sec=102, nanosec=0),
+               Time(sec=1_000_102, nanosec=0), Time(sec=1_000_102, nanosec=500_000_000)]
+    for stamp in paced(ros, script, rate_hz=50.0):
+        io.send_velocity(None, good, stamp=stamp)
+    io.wait_outputs(len(script), timeout=10.0)
+    assert [m.header.stamp for m in io.orientation] == script
+    diag = io.wait_diagnostics(lambda d: values_of(d).get('accepted') == str(len(script)),
+                               'every sample accepted', timeout=10.0)
+    assert diag['resets'] == '3'          # forward 2.1e9 s, back 2.1e9 s, forward 1e6 s
+    assert 'jumped forward' in diag['last_rejection']
+    n = len(io.diagnostics)
+    wait_for(lambda: len(io.diagnostics) >= n + 3, 10.0, 'diagnostics to keep ticking')
+    assert node.stop(signal.SIGTERM, timeout=5.0) == 0, node.logs()
+
+
+def test_samples_lost_before_the_node_are_counted(launch, io, ros):
+    """
+    Samples lost before the node, by a recorder or by its input queue, show in diagnostics.
+
+    A burst of 5000 samples stamped 1 ms apart, 40 of them never sent (a recorder that
+    dropped), the rest published at once, faster than the node may take them (its best-effort
+    input queue may overflow too).  Then, after a pause, one more, so that losses at the end of
+    the burst show as well: accepted + missing_estimated = 5001, whatever the queue lost.
+    """
+    node = launch('gyro_platform_node', '--ros-args', '-p', 'diagnostics_period:=0.2',
+                  '-p', 'input_depth:=100')
+    io.wait_matched(node)
+    n = 5000
+    never_sent = set(range(1000, 1040, 2)) | set(range(3000, 3020))
+    for k in range(n):
+        if k in never_sent:
+            continue
+        stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
+        io.send_velocity(None, [10.0, 0.0, 0.0], stamp=stamp)
+    io.wait_diagnostics(lambda d: values_of(d).get('input_rate_hz') == '0.000'
+                        and values_of(d).get('received') != '0', 'the burst to end',
+                        timeout=RUN_S)
+    closing = Time(sec=n // 1000, nanosec=0)    # sent until it arrives: it is best effort
+
+    def closed():
+        io.send_velocity(None, [10.0, 0.0, 0.0], stamp=closing)
+        return next((values_of(d) for d in reversed(io.diagnostics)
+                     if values_of(d).get('last_sample_time_s') == repr(n / 1000)), None)
+    diag = wait_for(closed, RUN_S, 'the closing sample', poll=0.2)
+    assert int(diag['accepted']) + int(diag['missing_estimated']) == n + 1
+    assert int(diag['missing_estimated']) >= len(never_sent)
+    assert node.stop() == 0

@@ -1,139 +1,38 @@
 """
 MCAP data sections a chunk at a time, for the replay: reading, decoding, building.
 
-* :func:`record_buffers` walks a file's data section in file order and yields each chunk's
-  decompressed records (zstd, lz4 or none; CRC checked) and runs of records outside chunks,
-  so memory is bounded by the chunk size;
-* :class:`ChunkDecoder` turns one buffer into event arrays (:func:`decode_records`), keeping
-  the Schema and Channel records it meets, counting messages of undeclared channels and
-  payloads that do not decode;
+* :class:`ChunkDecoder` turns one buffer of records (a
+  :class:`~gyro_platform.bag.data_section.Records` from the strict
+  :class:`~gyro_platform.bag.data_section.DataSection` read) into event arrays
+  (:func:`decode_records`), keeping the Schema and Channel records it meets, counting
+  messages of undeclared channels and payloads that do not decode;
 * :func:`build_chunk` writes an output chunk: the input messages copied and the platform
   messages of each state after the input message that released it, with the MessageIndex
   records (:func:`message_indexes`).
 
-Record layout (MCAP): opcode (1 byte), body length (uint64 LE), body.  A Message body is
-channel id (uint16), sequence (uint32), log time, publish time (uint64), data.
+A Message record: opcode (1 byte), body length (uint64 LE), then channel id (uint16), sequence
+(uint32), log time, publish time (uint64), data.
 """
 from __future__ import annotations
 
-import struct
-from typing import Callable, Iterator
-import zlib
+from typing import Callable
 
 from gyro_platform.bag.cdr import (CORRUPT, decode_at, DECODED, FOREIGN, NAVSATFIX,
                                    put_platform, put_u32, put_u64, STAMPED_VECTOR, u16, u64)
-from gyro_platform.bag.reader import BagReadError, MAGIC
+from gyro_platform.bag.data_section import (MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA,
+                                            parse_channel, parse_schema, Records)
+from gyro_platform.bag.errors import BagReadError
 from gyro_platform.core.gate import ACCELERATION, FIX, OTHER, VELOCITY
 from gyro_platform.core.kernel.jit import jit, jit_inline
 import numpy as np
 
-OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX = 2, 3, 4, 5, 6, 7
-OP_DATA_END = 0x0F
-MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8        # opcode, length, channel, sequence, log, publish
+OP_MESSAGE_INDEX = 7
 INDEX_HEAD = 1 + 8 + 2 + 4                  # opcode, length, channel, records byte length
 SKIP = -1                                   # channel kind: not read at all (else a gate kind)
 MAX_CHANNELS = 65536
-_RECORD_HEAD = struct.Struct('<BQ')
-_CHUNK_FIELDS = struct.Struct('<QQQI')     # start, end, uncompressed size, crc
-TOP_LEVEL_BATCH = 1 << 20                   # bytes of loose records handed over at once
-_ZSTD = []
 
 
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
-    if compression == '':
-        return data
-    if compression == 'zstd':
-        if not _ZSTD:
-            import zstandard
-            _ZSTD.append(zstandard.ZstdDecompressor())
-        return _ZSTD[0].decompress(data, max_output_size=size)
-    if compression == 'lz4':
-        import lz4.frame
-        return lz4.frame.decompress(data)
-    raise ValueError(f"unsupported chunk compression '{compression}'")
-
-
-def record_buffers(file: str) -> Iterator[bytes]:
-    """
-    Yield the records of ``file``'s data section in file order, in buffers (bytes).
-
-    Each chunk gives one buffer (its decompressed records); records outside chunks come in
-    buffers of about :data:`TOP_LEVEL_BATCH` bytes.  Raises :class:`BagReadError` (one line)
-    for anything corrupt.
-    """
-    try:
-        with open(file, 'rb', buffering=1 << 20) as f:
-            if f.read(len(MAGIC)) != MAGIC:
-                raise BagReadError(f'{file}: not an MCAP file (bad magic at the start)')
-            loose = bytearray()
-            while True:
-                head = f.read(9)
-                if len(head) < 9:
-                    raise EOFError('the data section ends inside a record')
-                op, length = _RECORD_HEAD.unpack(head)
-                if op == OP_CHUNK:
-                    if loose:
-                        yield bytes(loose)
-                        loose.clear()
-                    body = f.read(length)
-                    if len(body) != length:
-                        raise EOFError('a chunk runs past the end of the file')
-                    _, _, size, crc = _CHUNK_FIELDS.unpack_from(body, 0)
-                    (n,) = struct.unpack_from('<I', body, 28)
-                    compression = body[32:32 + n].decode()
-                    (records_len,) = struct.unpack_from('<Q', body, 32 + n)
-                    start = 40 + n
-                    data = _decompress(compression, body[start:start + records_len], size)
-                    if len(data) != size:
-                        raise ValueError(f'chunk decompressed to {len(data)} bytes, its '
-                                         f'header says {size}')
-                    if crc and zlib.crc32(data) != crc:
-                        raise ValueError('chunk CRC mismatch')
-                    yield data
-                elif op in (OP_MESSAGE, OP_SCHEMA, OP_CHANNEL):
-                    body = f.read(length)
-                    if len(body) != length:
-                        raise EOFError('a record runs past the end of the file')
-                    loose += head
-                    loose += body
-                    if len(loose) >= TOP_LEVEL_BATCH:
-                        yield bytes(loose)
-                        loose.clear()
-                elif op in (OP_DATA_END, OP_FOOTER):
-                    break
-                else:
-                    f.seek(length, 1)
-            if loose:
-                yield bytes(loose)
-    except BagReadError:
-        raise
-    except Exception as err:  # noqa: BLE001 - zstd, lz4, struct, EOF: all mean corrupt
-        raise BagReadError(f'{file}: corrupt MCAP data ({type(err).__name__}: {err}); try: '
-                           f'gyro-platform bag repair {file}') from None
-
-
-# =========================================================================== scanning
-@jit
-def scan_records(buf, start, end, op, off, length):
-    """
-    (opcode, offset, body length) of every record of buf[start:end]; returns (count, stop).
-
-    Stops early at a record that runs past ``end`` (the caller reports the damage) or when
-    the output arrays are full.
-    """
-    n = 0
-    o = start
-    cap = op.shape[0]
-    while o + 9 <= end and n < cap:
-        ln = u64(buf, o + 1)
-        if ln < 0 or o + 9 + ln > end:
-            break
-        op[n], off[n], length[n] = buf[o], o, ln
-        n += 1
-        o += 9 + ln
-    return n, o
-
-
+# =========================================================================== decoding
 @jit
 def decode_records(buf, op, off, length, count, chan_kind, chan_layout, ev_rec, ev_chan,
                    ev_log, ev_kind, ev_ns, ev_vals, ev_status):
@@ -180,13 +79,6 @@ class Events:
                  'status')
 
 
-def _string(buf: bytes, o: int) -> tuple[str, int]:
-    (n,) = struct.unpack_from('<I', buf, o)
-    if o + 4 + n > len(buf):
-        raise ValueError('a string runs past its record')
-    return bytes(buf[o + 4:o + 4 + n]).decode(), o + 4 + n
-
-
 class ChunkDecoder:
     """
     Buffers of records -> :class:`Events`, with the channels of one file.
@@ -222,17 +114,21 @@ class ChunkDecoder:
         self.undecodable: dict[str, int] = {}
         self.first_undecodable: tuple[str, int] | None = None
 
-    def _schema_or_channel(self, buf: bytes, off: int) -> None:
-        op = buf[off]
-        o = off + 9
-        if op == OP_SCHEMA:
-            (sid,) = struct.unpack_from('<H', buf, o)
-            name, _ = _string(buf, o + 2)
-            self.schemas[sid] = name
-            return
-        cid, _sid = struct.unpack_from('<HH', buf, o)
-        topic, o = _string(buf, o + 4)
-        encoding, o = _string(buf, o)
+    def _schema_or_channel(self, records: Records, r: int) -> None:
+        data, off, length = records.data, int(records.off[r]), int(records.length[r])
+        try:
+            if records.op[r] == OP_SCHEMA:
+                sid, name, _, _ = parse_schema(data, off, length)
+                self.schemas[sid] = name
+                return
+            cid, _sid, topic, encoding, _ = parse_channel(data, off, length)
+        except (ValueError, UnicodeDecodeError) as err:
+            raise BagReadError(f'{self.file}: corrupt MCAP data ({err}); try: gyro-platform '
+                               f'bag repair {self.file}') from None
+        known = self.topic_of.get(cid)
+        if known is not None and known != topic:
+            raise BagReadError(f'{self.file}: channel {cid} is declared twice, as {known} and '
+                               f'as {topic}; try: gyro-platform bag repair {self.file}')
         if encoding != 'cdr':
             raise BagReadError(f'{self.file}: topic {topic} has message encoding '
                                f"'{encoding}', only cdr is supported")
@@ -240,24 +136,11 @@ class ChunkDecoder:
         kind, layout = self.kinds.get(topic, (OTHER, 0))
         self.chan_kind[cid], self.chan_layout[cid] = kind, layout
 
-    def decode(self, data: bytes) -> Events:
-        """Scan, register channels, decode; events of undeclared channels are counted."""
-        buf = np.frombuffer(data, dtype=np.uint8)
-        cap = len(data) // 9 + 1
-        op = np.empty(cap, dtype=np.uint8)
-        off = np.empty(cap, dtype=np.int64)
-        length = np.empty(cap, dtype=np.int64)
-        count, stop = scan_records(buf, 0, len(data), op, off, length)
-        if stop != len(data):
-            raise BagReadError(f'{self.file}: corrupt MCAP data (a record runs past the end '
-                               f'of its chunk); try: gyro-platform bag repair {self.file}')
-        op, off, length = op[:count], off[:count], length[:count]
-        try:
-            for r in np.flatnonzero((op == OP_SCHEMA) | (op == OP_CHANNEL)):
-                self._schema_or_channel(data, int(off[r]))
-        except (struct.error, ValueError) as err:
-            raise BagReadError(f'{self.file}: corrupt Schema or Channel record ({err}); try: '
-                               f'gyro-platform bag repair {self.file}') from None
+    def decode(self, records: Records) -> Events:
+        """Register channels, decode; events of undeclared channels are counted."""
+        buf, op, off, length = records.buf, records.op, records.off, records.length
+        for r in np.flatnonzero((op == OP_SCHEMA) | (op == OP_CHANNEL)):
+            self._schema_or_channel(records, int(r))
         ev = Events()
         ev.buf, ev.off, ev.length = buf, off, length
         n_msg = int(np.count_nonzero(op == OP_MESSAGE))
@@ -266,10 +149,11 @@ class ChunkDecoder:
         ev.ns, ev.vals = np.empty(n_msg, dtype=np.int64), np.empty((n_msg, 3))
         declared = self.chan_kind != SKIP
         self.unknown_channel += self._undeclared(buf, op, off, length, declared)
-        ev.count = decode_records(buf, op, off, length, count, self.chan_kind, self.chan_layout,
-                                  ev.rec, ev.chan, ev.log, ev.kind, ev.ns, ev.vals, ev.status)
+        ev.count = decode_records(buf, op, off, length, records.count, self.chan_kind,
+                                  self.chan_layout, ev.rec, ev.chan, ev.log, ev.kind, ev.ns,
+                                  ev.vals, ev.status)
         for i in np.flatnonzero(ev.status[:ev.count] != DECODED):
-            self._fix_up(ev, int(i), data)
+            self._fix_up(ev, int(i), records.data)
         return ev
 
     @staticmethod
@@ -398,5 +282,4 @@ def message_indexes(idx_chan, idx_log, idx_off, count, n_channels, out, offsets)
 
 
 __all__ = ['ACCELERATION', 'ChunkDecoder', 'CORRUPT', 'DECODED', 'Events', 'FIX', 'NAVSATFIX',
-           'OTHER', 'STAMPED_VECTOR', 'VELOCITY', 'build_chunk', 'message_indexes',
-           'record_buffers']
+           'OTHER', 'STAMPED_VECTOR', 'VELOCITY', 'build_chunk', 'message_indexes']

@@ -12,21 +12,18 @@ import os
 import struct
 from typing import Iterable, Iterator, NamedTuple
 
+from gyro_platform.bag.data_section import (DataSection, MAGIC, message_fields, OP_CHANNEL,
+                                            OP_MESSAGE, OP_SCHEMA, parse_channel, parse_schema)
+from gyro_platform.bag.errors import BagReadError
 from gyro_platform.bag.schemas import message_class, SchemaError
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Message, Schema, Statistics
-from mcap.stream_reader import StreamReader
+from mcap.records import Statistics
 import yaml
 
-MAGIC = b'\x89MCAP0\r\n'
 _FOOTER_LEN = 1 + 8 + 8 + 8 + 4    # opcode, length, summary_start, summary_offset_start, crc
 _READ_ERRORS = (McapError, OSError, EOFError, ValueError, struct.error, KeyError,
                 IndexError, UnicodeDecodeError, MemoryError)
-
-
-class BagReadError(ValueError):
-    """The input is missing, not a bag, corrupt or truncated; ``str`` is one line."""
 
 
 class TopicInfo(NamedTuple):
@@ -36,6 +33,8 @@ class TopicInfo(NamedTuple):
     type: str  # noqa: A003 -- a NamedTuple field (the ROS message type), not a shadowed builtin
     count: int
     offered_qos: str
+    definition: str = ''      # the schema's ros2msg text as the bag holds it
+    type_hash: str = ''       # the channel's topic_type_hash
 
 
 class BagInfo(NamedTuple):
@@ -64,8 +63,10 @@ def resolve_files(path: str) -> list[str]:
                 info = yaml.safe_load(f)['rosbag2_bagfile_information']
             files = [os.path.join(path, p) for p in info['relative_file_paths']]
             storage = info.get('storage_identifier', 'mcap')
-        except (OSError, yaml.YAMLError, KeyError, TypeError) as err:
-            raise BagReadError(f'{meta}: not a rosbag2 metadata file ({err})') from None
+        except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError,
+                AttributeError) as err:
+            raise BagReadError(f'{meta}: not a rosbag2 metadata file ({one_line(err)})') \
+                from None
         if storage != 'mcap':
             raise BagReadError(f"{path}: storage '{storage}' is not supported, only mcap")
         missing = [f for f in files if not os.path.isfile(f)]
@@ -159,8 +160,7 @@ class BagReader:
         topics: dict[str, list] = {}
         start, end, total = None, None, 0
         for file in self.files:
-            summary = _read_summary(file)
-            counts = None
+            summary = read_summary(file)
             if summary is not None and summary['statistics'] is not None:
                 stats: Statistics = summary['statistics']
                 counts = dict(stats.channel_message_counts)
@@ -170,72 +170,99 @@ class BagReader:
                     end = stats.message_end_time if end is None else max(
                         end, stats.message_end_time)
                 total += stats.message_count
-                channels, schemas = summary['channels'], summary['schemas']
-            else:
+                channels = {cid: (c.topic, c.schema_id, c.metadata)
+                            for cid, c in summary['channels'].items()}
+                schemas = {sid: (s.name, s.data) for sid, s in summary['schemas'].items()}
+            else:                     # no summary: a scan of the data section
                 channels, schemas, counts = {}, {}, {}
-                for record in _records(file):
-                    if isinstance(record, Channel):
-                        channels[record.id] = record
-                    elif isinstance(record, Schema):
-                        schemas[record.id] = record
-                    elif isinstance(record, Message):
-                        counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
-                        t = record.log_time
-                        start = t if start is None else min(start, t)
-                        end = t if end is None else max(end, t)
+                for kind, a, b, c in _scan_file(file):
+                    if kind == OP_MESSAGE:
+                        counts[a] = counts.get(a, 0) + 1
+                        start = b if start is None else min(start, b)
+                        end = b if end is None else max(end, b)
                         total += 1
-            for cid, channel in channels.items():
-                schema = schemas.get(channel.schema_id)
-                entry = topics.setdefault(channel.topic, [
-                    schema.name if schema else '', 0,
-                    channel.metadata.get('offered_qos_profiles', '')])
+                    elif kind == OP_SCHEMA:
+                        schemas[a] = (b, c)
+                    else:
+                        channels[a] = c
+            for cid, (topic, sid, metadata) in channels.items():
+                name, text = schemas.get(sid, ('', b''))
+                entry = topics.setdefault(topic, [
+                    name, 0, metadata.get('offered_qos_profiles', ''),
+                    text.decode(errors='replace'), metadata.get('topic_type_hash', '')])
                 entry[1] += counts.get(cid, 0)
         return BagInfo(self.path, self.files,
                        {k: TopicInfo(k, *v) for k, v in sorted(topics.items())},
                        total, start or 0, end or 0, True)
 
 
-def _records(file: str):
-    """All records of ``file`` in order; errors become one-line :class:`BagReadError`."""
-    try:
-        with open(file, 'rb', buffering=1 << 20) as f:
-            reader = StreamReader(f, validate_crcs=True, record_size_limit=1 << 30)
-            for record in reader.records:
-                yield record
-    except BagReadError:
-        raise
-    except Exception as err:  # noqa: BLE001 - zstd, lz4, struct, mcap: all mean corrupt
-        raise BagReadError(f'{file}: corrupt MCAP data ({type(err).__name__}: {err}); try: '
-                           f'gyro-platform bag repair {file}') from None
+def one_line(err: BaseException) -> str:
+    """Return an exception's text on one line (YAML errors span several)."""
+    return ' '.join(str(err).split())
+
+
+def _scan_file(file: str):
+    """
+    Yield the records of one file's data section (a strict :class:`DataSection` read).
+
+    (OP_SCHEMA, id, name, data), (OP_CHANNEL, id, None, (topic, schema id, metadata)) and
+    (OP_MESSAGE, channel id, log time, data).  Channels must be cdr; a channel id declared
+    twice for different topics is corrupt.
+    """
+    topics: dict[int, str] = {}
+    for records in DataSection(file).buffers():
+        for r in range(records.count):
+            op = records.op[r]
+            if op == OP_MESSAGE:
+                yield (OP_MESSAGE, *message_fields(records, r))
+                continue
+            try:
+                if op == OP_SCHEMA:
+                    sid, name, _, text = parse_schema(records.data, int(records.off[r]),
+                                                      int(records.length[r]))
+                    yield OP_SCHEMA, sid, name, text
+                    continue
+                if op != OP_CHANNEL:
+                    continue
+                cid, sid, topic, encoding, metadata = parse_channel(
+                    records.data, int(records.off[r]), int(records.length[r]))
+            except (ValueError, UnicodeDecodeError) as err:
+                raise BagReadError(f'{file}: corrupt MCAP data ({err}); try: gyro-platform '
+                                   f'bag repair {file}') from None
+            if topics.get(cid, topic) != topic:
+                raise BagReadError(f'{file}: channel {cid} is declared twice, as '
+                                   f'{topics[cid]} and as {topic}; try: gyro-platform bag '
+                                   f'repair {file}')
+            if encoding != 'cdr':
+                raise BagReadError(f'{file}: topic {topic} has message encoding '
+                                   f"'{encoding}', only cdr is supported")
+            topics[cid] = topic
+            yield OP_CHANNEL, cid, None, (topic, sid, metadata)
 
 
 def _iter_file(file: str, wanted: set | None):
     channels: dict[int, tuple[str, str] | None] = {}
     schemas: dict[int, str] = {}
-    for record in _records(file):
-        if type(record) is Message:
-            entry = channels.get(record.channel_id)
+    for kind, a, b, c in _scan_file(file):
+        if kind == OP_MESSAGE:
+            entry = channels.get(a)
             if entry is not None:
-                yield entry[0], entry[1], record.log_time, record.data
-        elif isinstance(record, Schema):
-            schemas[record.id] = record.name
-        elif isinstance(record, Channel):
-            if wanted is not None and record.topic not in wanted:
-                channels[record.id] = None
-                continue
-            if record.message_encoding != 'cdr':
-                raise BagReadError(f'{file}: topic {record.topic} has message encoding '
-                                   f"'{record.message_encoding}', only cdr is supported")
-            channels[record.id] = (record.topic, schemas.get(record.schema_id, ''))
+                yield entry[0], entry[1], b, c
+        elif kind == OP_SCHEMA:
+            schemas[a] = b
+        else:
+            topic, sid, _ = c
+            channels[a] = None if wanted is not None and topic not in wanted else (
+                topic, schemas.get(sid, ''))
 
 
-def _read_summary(file: str) -> dict | None:
+def read_summary(file: str) -> dict | None:
     try:
         with open(file, 'rb') as f:
             summary = SeekingReader(f).get_summary()
     except _READ_ERRORS as err:
-        raise BagReadError(f'{file}: corrupt MCAP summary ({type(err).__name__}: {err})') \
-            from None
+        raise BagReadError(f'{file}: corrupt MCAP summary ({type(err).__name__}: '
+                           f'{one_line(err)}); try: gyro-platform bag repair {file}') from None
     if summary is None:
         return None
     return {'statistics': summary.statistics, 'channels': summary.channels,

@@ -2,29 +2,30 @@
 Rebuild a readable bag from a truncated or partly corrupt recording.
 
 A recorder killed with SIGKILL leaves ``<bag>_0.mcap`` without its summary and footer and no
-``metadata.yaml`` (rosbag2 writes it at close).  :func:`repair_bag` reads every complete record
-up to the damage (chunks that fail to decompress are skipped, not fatal), writes a new finished
-MCAP under the original name, keeps the original beside it as ``<name>.mcap.truncated``, and
-writes ``metadata.yaml`` from what was recovered.  Nothing is ever deleted or overwritten: an
-existing ``metadata.yaml`` is kept as ``metadata.yaml.orig``.
+``metadata.yaml`` (rosbag2 writes it at close).  :func:`repair_bag` checks each file as every
+reader does (the strict :class:`~gyro_platform.bag.data_section.DataSection` read of the data
+section, then the summary: readable, and counting what the data section holds) and rebuilds
+the files that fail: a salvaging read of the same data section (damaged chunks skipped, the
+intact records of a chunk kept, the read ended at a truncation), a new finished MCAP under
+the original name, the original kept beside it as ``<name>.mcap.truncated`` (no footer) or
+``<name>.mcap.corrupt``, and ``metadata.yaml`` written from what was recovered.  So whatever
+made a command say "try: gyro-platform bag repair" is repaired.  Nothing is ever deleted or
+overwritten: an existing ``metadata.yaml`` is kept as ``metadata.yaml.orig``.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 import os
 import re
-import struct
 
-from gyro_platform.bag.reader import BagReadError, check_complete
+from gyro_platform.bag.data_section import (DataSection, message_fields, OP_CHANNEL,
+                                            OP_MESSAGE, OP_METADATA, OP_SCHEMA, parse_channel,
+                                            parse_metadata, parse_schema)
+from gyro_platform.bag.errors import BagReadError
+from gyro_platform.bag.reader import check_complete, read_summary, resolve_files
 from gyro_platform.bag.writer import bag_metadata, CHUNK_SIZE, write_metadata_yaml
-from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
-from mcap.stream_reader import breakup_chunk, StreamReader
 from mcap.writer import CompressionType, Writer as McapWriter
 import yaml
-
-_ERRORS = (McapError, OSError, EOFError, ValueError, struct.error, KeyError, IndexError,
-           UnicodeDecodeError, MemoryError)
 
 
 @dataclass
@@ -37,6 +38,10 @@ class FileRepair:
     messages: int = 0
     skipped_chunks: int = 0
     stopped_at: str | None = None  # why reading ended before a footer
+    problem: str | None = None     # what a reader would have said (None: the file was fine)
+    damage: list = field(default_factory=list)     # what the salvaging read skipped
+    unknown_channel: int = 0       # messages of channels never declared (not kept)
+    unexpected: int = 0            # records skipped for their opcode
     start_ns: int = 0
     end_ns: int = 0
     topics: dict = field(default_factory=dict)   # name -> [type, count, qos list, hash]
@@ -59,68 +64,30 @@ def _parse_qos(text: str) -> list:
     return value if isinstance(value, list) else []
 
 
+class _Tally:
+    """A writer that writes nothing: :func:`_copy` only counting (a sound file's topics)."""
+
+    def __init__(self):
+        self.ids = 0
+
+    def register_schema(self, *args) -> int:
+        self.ids += 1
+        return self.ids
+
+    register_channel = register_schema
+
+    def add_message(self, *args) -> None:
+        pass
+
+    add_metadata = add_message
+
+
 def _salvage(src: str, dst: str, result: FileRepair) -> None:
-    """Copy every intact record of ``src`` into a new finished MCAP ``dst``."""
-    schema_ids: dict[int, int] = {}
-    channel_ids: dict[int, int] = {}
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    with open(src, 'rb', buffering=1 << 20) as fin, open(dst, 'xb') as fout:
+    """Copy every intact record of ``src``'s data section into a new finished MCAP ``dst``."""
+    with open(dst, 'xb') as fout:
         writer = McapWriter(fout, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
         writer.start('ros2', 'gyro_platform bag repair')
-
-        def add(record) -> None:
-            if isinstance(record, Schema):
-                if record.id not in schema_ids:
-                    schemas[record.id] = record
-                    schema_ids[record.id] = writer.register_schema(
-                        record.name, record.encoding, record.data)
-            elif isinstance(record, Channel):
-                if record.id not in channel_ids:
-                    channels[record.id] = record
-                    channel_ids[record.id] = writer.register_channel(
-                        record.topic, record.message_encoding,
-                        schema_ids.get(record.schema_id, 0), dict(record.metadata))
-            elif isinstance(record, Message):
-                cid = channel_ids.get(record.channel_id)
-                if cid is None:
-                    return
-                writer.add_message(cid, record.log_time, record.data, record.publish_time,
-                                   record.sequence)
-                channel = channels[record.channel_id]
-                entry = result.topics.get(channel.topic)
-                if entry is None:
-                    schema = schemas.get(channel.schema_id)
-                    entry = result.topics[channel.topic] = [
-                        schema.name if schema else '', 0,
-                        _parse_qos(channel.metadata.get('offered_qos_profiles', '')),
-                        channel.metadata.get('topic_type_hash', '')]
-                entry[1] += 1
-                if result.messages == 0 or record.log_time < result.start_ns:
-                    result.start_ns = record.log_time
-                result.end_ns = max(result.end_ns, record.log_time)
-                result.messages += 1
-
-        reader = StreamReader(fin, emit_chunks=True, record_size_limit=1 << 30)
-        try:
-            for record in reader.records:
-                if isinstance(record, Chunk):
-                    try:
-                        inner = breakup_chunk(record, validate_crc=True)
-                    except Exception:  # noqa: BLE001 - zstd/lz4/crc errors alike
-                        result.skipped_chunks += 1   # framing intact, payload damaged
-                        continue
-                    for item in inner:
-                        add(item)
-                elif isinstance(record, Metadata):
-                    if record.name != 'rosbag2':  # regenerated below from what survived
-                        writer.add_metadata(record.name, dict(record.metadata))
-                elif isinstance(record, (DataEnd, Footer)):
-                    break
-                else:
-                    add(record)
-        except _ERRORS as err:
-            result.stopped_at = f'{type(err).__name__} after byte {fin.tell()}'
+        _copy(DataSection(src, salvage=True), writer, result)
         topics = [{'name': name, 'type': v[0], 'qos': v[2], 'type_hash': v[3],
                    'message_count': v[1]} for name, v in result.topics.items()]
         info = bag_metadata([{'path': os.path.basename(dst), 'start_ns': result.start_ns,
@@ -133,14 +100,92 @@ def _salvage(src: str, dst: str, result: FileRepair) -> None:
         os.fsync(fout.fileno())
 
 
+def _copy(section: DataSection, writer, result: FileRepair) -> None:
+    """Every intact record of ``section`` to ``writer`` (mcap's or a _Tally); fill result."""
+    schema_ids: dict[int, int] = {}
+    schema_names: dict[int, str] = {}
+    channels: dict[int, tuple] = {}         # input id -> (output id, topic, type, metadata)
+    bad_records = 0
+    for records in section.buffers():
+        data = records.data
+        for r in range(records.count):
+            op, off, length = records.op[r], int(records.off[r]), int(records.length[r])
+            if op == OP_MESSAGE:
+                cid, log_time, payload = message_fields(records, r)
+                channel = channels.get(cid)
+                if channel is None:
+                    result.unknown_channel += 1
+                    continue
+                writer.add_message(channel[0], log_time, payload, log_time, 0)
+                entry = result.topics.setdefault(channel[1], [
+                    channel[2], 0, _parse_qos(channel[3].get('offered_qos_profiles', '')),
+                    channel[3].get('topic_type_hash', '')])
+                entry[1] += 1
+                if result.messages == 0 or log_time < result.start_ns:
+                    result.start_ns = log_time
+                result.end_ns = max(result.end_ns, log_time)
+                result.messages += 1
+                continue
+            try:
+                if op == OP_METADATA:
+                    name, metadata = parse_metadata(data, off, length)
+                    if name != 'rosbag2':     # regenerated from what survived
+                        writer.add_metadata(name, metadata)
+                elif op == OP_SCHEMA:
+                    sid, name, encoding, text = parse_schema(data, off, length)
+                    if sid not in schema_ids:
+                        schema_names[sid] = name
+                        schema_ids[sid] = writer.register_schema(name, encoding, text)
+                elif op == OP_CHANNEL:
+                    cid, sid, topic, encoding, metadata = parse_channel(data, off, length)
+                    if cid not in channels:   # a redeclaration: the first one holds
+                        channels[cid] = (writer.register_channel(
+                            topic, encoding, schema_ids.get(sid, 0), metadata), topic,
+                            schema_names.get(sid, ''), metadata)
+            except (ValueError, UnicodeDecodeError):
+                bad_records += 1
+    result.skipped_chunks = section.skipped_chunks
+    result.damage = section.damage + ([f'{bad_records} Schema, Channel or Metadata record(s) '
+                                       'that do not parse'] if bad_records else [])
+    result.unexpected = sum(section.unexpected.values())
+    if section.truncated:
+        result.stopped_at = section.damage[-1]
+
+
+def file_problem(path: str) -> str | None:
+    """
+    Why a reader would fail on ``path``, in one line, or None if it reads cleanly.
+
+    The checks of the readers: a footer, a strict read of the data section, a readable
+    summary whose Statistics count the messages the data section holds.
+    """
+    try:
+        check_complete(path)
+        held = 0
+        for records in DataSection(path).buffers():
+            held += int((records.op == OP_MESSAGE).sum())
+        summary = read_summary(path)
+    except BagReadError as err:
+        return str(err)
+    stats = summary['statistics'] if summary else None
+    if stats is not None and stats.message_count != held:
+        return (f'{path}: its summary counts {stats.message_count} messages, its data section '
+                f'holds {held}')
+    return None
+
+
 def repair_file(path: str) -> FileRepair:
     """
-    Check one ``.mcap`` by reading all of it; rebuild it if it is truncated or damaged.
+    Check one ``.mcap`` as the readers do (:func:`file_problem`); rebuild it if that fails.
 
     The rebuilt file takes the original name; the original is kept as ``<path>.truncated``
-    (no footer) or ``<path>.corrupt`` (footer present but damaged records).
+    (no footer) or ``<path>.corrupt`` (footer present but damaged records or summary).
     """
     result = FileRepair(path=path, repaired=False)
+    result.problem = file_problem(path)
+    if result.problem is None:    # the file is fine: leave it untouched, count its topics
+        _copy(DataSection(path), _Tally(), result)
+        return result
     try:
         check_complete(path)
         suffix = '.corrupt'
@@ -153,9 +198,6 @@ def repair_file(path: str) -> FileRepair:
         if os.path.exists(tmp):   # our own half-written output, not user data
             os.remove(tmp)
         raise
-    if suffix == '.corrupt' and not result.skipped_chunks and result.stopped_at is None:
-        os.remove(tmp)            # the file was fine: leave it untouched
-        return result
     kept = _free_name(path + suffix)
     os.rename(path, kept)
     os.rename(tmp, path)
@@ -163,9 +205,35 @@ def repair_file(path: str) -> FileRepair:
     return result
 
 
+def metadata_problem(bag_dir: str, files: list[str]) -> str | None:
+    """Why ``bag_dir``'s metadata.yaml would fail a reader or miss a file, or None."""
+    try:
+        listed = resolve_files(bag_dir)
+    except BagReadError as err:
+        return str(err)
+    if not os.path.isfile(os.path.join(bag_dir, 'metadata.yaml')):
+        return f'{bag_dir}: no metadata.yaml'
+    if sorted(map(os.path.abspath, listed)) != sorted(map(os.path.abspath, files)):
+        return f'{bag_dir}: metadata.yaml does not list the .mcap files there'
+    return None
+
+
+def mcap_files(path: str) -> list[str]:
+    """``[path]`` for a file; a folder's ``.mcap`` files in split order (BagReadError: none)."""
+    if os.path.isfile(path):
+        return [path]
+    files = sorted(os.path.join(path, f) for f in os.listdir(path) if f.endswith('.mcap'))
+    if not files:
+        raise BagReadError(f'{path}: no .mcap file to repair')
+    return sorted(files, key=_split_index)
+
+
 def repair_bag(path: str) -> list[FileRepair]:
     """
-    Repair a bag folder (every ``*.mcap``) or one ``.mcap`` file; rewrite ``metadata.yaml``.
+    Repair a bag folder (every ``*.mcap``) or one ``.mcap`` file.
+
+    ``metadata.yaml`` is rewritten when a file was rebuilt or when it is missing, unreadable
+    or does not list the folder's files (:func:`metadata_problem`).
 
     Raises
     ------
@@ -176,16 +244,11 @@ def repair_bag(path: str) -> list[FileRepair]:
     path = os.fspath(path)
     if not os.path.exists(path):
         raise BagReadError(f'no such bag: {path}')
-    if os.path.isfile(path):
-        bag_dir, files = None, [path]
-    else:
-        bag_dir = path
-        files = sorted(os.path.join(path, f) for f in os.listdir(path) if f.endswith('.mcap'))
-        if not files:
-            raise BagReadError(f'{path}: no .mcap file to repair')
-        files.sort(key=_split_index)
+    bag_dir = None if os.path.isfile(path) else path
+    files = mcap_files(path)
     results = [repair_file(f) for f in files]
-    if bag_dir is not None:
+    if bag_dir is not None and (any(r.repaired for r in results)
+                                or metadata_problem(bag_dir, files) is not None):
         meta = os.path.join(bag_dir, 'metadata.yaml')
         if os.path.exists(meta):
             os.rename(meta, _free_name(meta + '.orig'))

@@ -29,9 +29,10 @@ import time
 from typing import Any, BinaryIO
 import zlib
 
+from gyro_platform.bag.data_section import MAGIC
 from gyro_platform.bag.qos import qos_profile_dict, qos_yaml
-from gyro_platform.bag.reader import MAGIC
-from gyro_platform.bag.schemas import full_definition, SchemaError, type_hash  # noqa: F401
+from gyro_platform.bag.schemas import (full_definition, SchemaError,  # noqa: F401
+                                       split_type, type_hash)
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata,
@@ -200,20 +201,23 @@ class BagFile:
         self._end_ns = max(self._end_ns, end_ns)
 
     # -- topics --------------------------------------------------------------------------
-    def add_topic(self, topic: str, msg_type: str, qos: Any = None) -> int:
+    def add_topic(self, topic: str, msg_type: str, qos: Any = None,
+                  definition: str | None = None, thash: str = '') -> int:
         """
         Register ``topic`` with its type (``pkg/msg/Name``) and offered QoS; its channel id.
 
         ``qos`` is an rclpy ``QoSProfile``, a v9 dict, a list of either (one per publisher,
-        as a recorder sees them), or None (reliable, volatile, depth 10).  Adding a topic
-        twice with the same type is a no-op.
+        as a recorder sees them), or None (reliable, volatile, depth 10).  The type's
+        definition and hash come from the installed ``.msg`` and ``.json`` files, or, for a
+        type not installed here (a topic copied from another bag), from ``definition`` and
+        ``thash``.  Adding a topic twice with the same type is a no-op.
 
         Raises
         ------
         ValueError
             If the topic exists with another type.
         SchemaError
-            If the type's ``.msg`` definition is not installed.
+            If the type's ``.msg`` definition is not installed and none is given.
 
         """
         known = self._topics.get(topic)
@@ -224,9 +228,14 @@ class BagFile:
             return known.channel_id
         profiles = qos if isinstance(qos, (list, tuple)) else [{} if qos is None else qos]
         profiles = [qos_profile_dict(p) for p in profiles]
-        thash = type_hash(msg_type)
+        try:
+            definition, thash = full_definition(msg_type), type_hash(msg_type)
+        except SchemaError:
+            if not definition:
+                raise
+            split_type(msg_type)              # a name rosbag2 can read, or SchemaError
         metadata = {'offered_qos_profiles': qos_yaml(profiles), 'topic_type_hash': thash}
-        channel_id = self._register(topic, msg_type, full_definition(msg_type), metadata)
+        channel_id = self._register(topic, msg_type, definition, metadata)
         self._topics[topic] = _Topic(topic, msg_type, channel_id, profiles, thash)
         return channel_id
 
@@ -284,6 +293,43 @@ class BagFile:
         self.close()
 
 
+class _DiskFile:
+    """
+    The bag file without a buffer of its own: every write reaches the OS at once.
+
+    ``completed`` counts the writes that got out whole (mcap.Writer writes a chunk record in
+    one write, its MessageIndex records in the next), so the writer knows which messages are on
+    disk, also when ENOSPC stops the write after a chunk.
+    """
+
+    def __init__(self, raw):
+        self.raw = raw
+        self.reached = 0
+        self.completed = 0
+
+    def write(self, data) -> int:
+        view = memoryview(data)
+        if not view:
+            return 0
+        while view:
+            n = self.raw.write(view)
+            if not n:
+                raise OSError(f'write to {self.raw.name} made no progress')
+            self.reached += n
+            view = view[n:]
+        self.completed += 1
+        return len(data)
+
+    def tell(self) -> int:
+        return self.reached
+
+    def flush(self) -> None:
+        """Nothing to flush: nothing is buffered here."""
+
+    def close(self) -> None:
+        self.raw.close()
+
+
 class BagWriter(BagFile):
     """
     Write a bag one message at a time (the node, the recorder).
@@ -291,6 +337,9 @@ class BagWriter(BagFile):
     ``flush_period_s``: wall-time period (s) of the forced flush checked on every
     :meth:`write` (call :meth:`flush` from a timer too when messages may stop coming);
     ``chunk_size``: uncompressed chunk size (bytes) at which a chunk is written out.
+    ``written`` counts the messages stored (after a failure: those that reached the disk),
+    ``on_disk`` those whose chunk has reached the OS (what ``bag repair`` gets back after a
+    SIGKILL), ``dropped`` those lost to a failure.
 
     Raises
     ------
@@ -304,10 +353,12 @@ class BagWriter(BagFile):
     def __init__(self, bag_dir: str, *, flush_period_s: float = 1.0,
                  chunk_size: int = CHUNK_SIZE, stream: BinaryIO | None = None,
                  name: str | None = None):
-        super().__init__(bag_dir, name=name, stream=stream)
+        super().__init__(bag_dir, name=name, stream=stream, buffering=0)
         self.flush_period_s = float(flush_period_s)
-        self._pending = 0           # messages accepted since the last successful flush
+        self.on_disk = 0
         self._schemas: dict[str, int] = {}
+        if self._owns_stream:
+            self._stream = _DiskFile(self._stream)
         self._mcap = McapWriter(self._stream, chunk_size=chunk_size,
                                 compression=CompressionType.ZSTD)
         self._last_flush = time.monotonic()
@@ -317,9 +368,13 @@ class BagWriter(BagFile):
         if not self.failed:
             super()._fail(err)
             # the messages of the chunk being built never reached the file
-            self.written -= self._pending
-            self.dropped += self._pending
-            self._pending = 0
+            self.dropped += self.written - self.on_disk
+            self.written = self.on_disk
+
+    def _reached(self, before: int) -> None:
+        """Note a chunk that went out (a write completed): every message so far is on disk."""
+        if getattr(self._stream, 'completed', before) != before:
+            self.on_disk = self.written
 
     def _register(self, topic, msg_type, definition, metadata) -> int:
         if msg_type not in self._schemas:
@@ -360,17 +415,22 @@ class BagWriter(BagFile):
             from rclpy.serialization import serialize_message   # rclpy only for objects
             msg = serialize_message(msg)
         log_time_ns = int(log_time_ns)
+        before = getattr(self._stream, 'completed', 0)
         try:
             self._mcap.add_message(entry.channel_id, log_time_ns, msg,
                                    log_time_ns if publish_time_ns is None
                                    else int(publish_time_ns))
         except (OSError, ValueError) as err:
-            self._pending += 1
+            self.written += 1      # this one is in the chunk that was being written out
+            self._reached(before)  # the chunk itself got out; its index did not
+            stored = self.on_disk == self.written
+            if stored:
+                entry.count += 1
             self._fail(err)
-            return False
+            return stored
         entry.count += 1
         self.written += 1
-        self._pending += 1
+        self._reached(before)
         self._span(log_time_ns, log_time_ns)
         if time.monotonic() - self._last_flush >= self.flush_period_s:
             self.flush()
@@ -382,7 +442,7 @@ class BagWriter(BagFile):
             return
         self._last_flush = time.monotonic()
         if self._guard(self._mcap.flush):
-            self._pending = 0
+            self.on_disk = self.written
 
     def _finish(self) -> None:
         if self.failed:
@@ -390,7 +450,7 @@ class BagWriter(BagFile):
         self._guard(self._mcap.add_metadata, 'rosbag2',
                     {'serialized_metadata': yaml.safe_dump(self.metadata(), sort_keys=False)})
         if self._guard(self._mcap.finish):
-            self._pending = 0
+            self.on_disk = self.written
         self._guard(self._stream.flush)
 
     def __del__(self):  # a forgotten close() still leaves a readable bag

@@ -7,6 +7,8 @@ nanoseconds from the message to the output; the simulator integrates in seconds 
 first sample after each (re)start, so epoch-sized stamps lose no precision.  Policy (the
 limits are the GATE_PARAMETERS of :mod:`gyro_platform.core.parameters`):
 
+* a stamp before 1970 (negative): rejected (``rejected_stamp``), since no bag's uint64 log
+  time can hold it;
 * non-finite values, a speed above ``max_speed`` or an acceleration above ``max_acceleration``:
   the message is rejected and counted;
 * a velocity stamp equal to the last one: rejected as a duplicate;
@@ -25,6 +27,19 @@ been seen, a velocity is held until its acceleration arrives, or released unpair
 when a newer velocity arrives; an acceleration that arrives after its velocity went on is
 ``late_acceleration``, one whose velocity never came within the last ACCEL_BUFFER
 accelerations is ``unmatched_acceleration``.
+
+Samples lost before the gate (a best-effort queue that overflowed, a recorder that dropped)
+leave steps of several nominal intervals between the velocity stamps.  ``missing_estimated``
+is the stream's span in nominal intervals, less the steps taken: round(span / nominal) -
+steps, per segment of one rate (a restart, or a rate slower by more than 20 %, starts a new
+segment).  The nominal interval is the mean of the single steps, those within ±50 % of a
+coarse nominal: the smallest cluster (three or more steps within 20 %) among the last
+STEP_WINDOW steps, recomputed every 16 steps.  A coarse nominal faster by more than 20 % than
+the last replaces it in the same segment (the last one was a multiple of the true interval,
+seen while only every other sample arrived).  It is exact for stamps of a fixed rate while a
+few single steps arrive in every STEP_WINDOW, and it counts the samples missing at the end of
+a burst once a later sample comes.  A lasting change to a slower rate counts as losses until
+fewer than three steps of the old rate remain among the last STEP_WINDOW.
 """
 from __future__ import annotations
 
@@ -49,24 +64,32 @@ ACCEL_BUFFER = 64             # accelerations waiting for their velocity
 COUNTERS = ('accepted', 'rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
             'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'rejected_kinematics',
             'gaps', 'resets', 'unpaired', 'late_acceleration', 'unmatched_acceleration',
-            'no_fix')
+            'no_fix', 'rejected_stamp')
 (K_ACCEPTED, K_NONFINITE, K_SPEED, K_ACCELERATION, K_BACKWARDS, K_DUPLICATE, K_FIX,
- K_KINEMATICS, K_GAPS, K_RESETS, K_UNPAIRED, K_LATE, K_UNMATCHED, K_NO_FIX) = range(14)
+ K_KINEMATICS, K_GAPS, K_RESETS, K_UNPAIRED, K_LATE, K_UNMATCHED, K_NO_FIX,
+ K_STAMP) = range(15)
+STEP_WINDOW = 64     # the recent velocity steps the coarse nominal interval comes from
 REJECTIONS = ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
-              'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'rejected_kinematics')
+              'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'rejected_kinematics',
+              'rejected_stamp')
 
 # ---- why the last message was refused (or the simulation restarted): G_WHY codes
 (WHY_NONE, WHY_NONFINITE_VELOCITY, WHY_NONFINITE_ACCELERATION, WHY_SPEED,
  WHY_ACCELERATION) = range(5)
 WHY_BACKWARDS, WHY_DUPLICATE, WHY_FIX, WHY_KINEMATICS, WHY_LOOP, WHY_JUMP = range(5, 11)
+WHY_STAMP = 11
 
 # ---- integer state
 (G_HAS_LAST, G_LAST_NS, G_PAIRING, G_PENDING, G_P_NS, G_P_RESET, G_HAS_FIX, G_N_ACC,
  G_ORIGIN_NS, G_WHY, G_WHY_NS, G_WHY_STATUS, G_GAP_NS, G_RESET_NS, G_BRIDGE_NS,
  G_EVENTS) = range(16)
-G_COUNT = 17
+# the stamps' steps: the coarse nominal, the steps noted, the current segment (its span, its
+# steps, the sum and count of its single steps), the missing samples of finished segments
+(G_COARSE, G_N_NOTED, G_SPAN, G_SEG_STEPS, G_ONE_SUM, G_ONE_N, G_MISSING_DONE) = range(16, 23)
+G_COUNT = 23
 G_ACC_NS = G_COUNT + len(COUNTERS)
-G_SIZE = G_ACC_NS + ACCEL_BUFFER
+G_STEPS = G_ACC_NS + ACCEL_BUFFER     # the last STEP_WINDOW steps, a ring
+G_SIZE = G_STEPS + STEP_WINDOW
 # ---- float state
 F_MAX_SPEED, F_MAX_ACCEL, F_P_V, F_FIX, F_WHY_VALUE, F_ACC = 0, 1, 2, 5, 7, 8
 F_SIZE = F_ACC + 3 * ACCEL_BUFFER
@@ -136,7 +159,70 @@ def _drop_acceleration(gi, gf, j):
 
 
 @jit_inline
+def _coarse_nominal(gi, count):
+    """
+    Find the smallest cluster of steps (three or more within 20 %) among the last ``count``.
+
+    Its middle value; the median when there is no cluster.
+    """
+    window = np.empty(STEP_WINDOW, dtype=np.int64)
+    for i in range(count):          # insertion sort
+        v = gi[G_STEPS + i]
+        j = i
+        while j > 0 and window[j - 1] > v:
+            window[j] = window[j - 1]
+            j -= 1
+        window[j] = v
+    for i in range(count):
+        j = i
+        while j + 1 < count and 5 * window[j + 1] <= 6 * window[i]:
+            j += 1
+        if j - i >= 2:
+            return window[(i + j) // 2]
+    return window[count // 2]
+
+
+@jit_inline
+def _fold_segment(gi):
+    """Close the current segment of steps: its missing samples join those already counted."""
+    if gi[G_ONE_N] > 0:
+        nominal = gi[G_ONE_SUM] / gi[G_ONE_N]
+        gi[G_MISSING_DONE] += max(0, int(math.floor(gi[G_SPAN] / nominal + 0.5)) - gi[G_SEG_STEPS])
+    gi[G_SPAN] = gi[G_SEG_STEPS] = gi[G_ONE_SUM] = gi[G_ONE_N] = 0
+
+
+@jit_inline
+def _note_step(gi, d):
+    """Add a velocity step of d ns to the span of the stream and to its nominal interval."""
+    n = gi[G_N_NOTED]
+    gi[G_STEPS + n % STEP_WINDOW] = d
+    gi[G_N_NOTED] = n = n + 1
+    gi[G_SPAN] += d
+    gi[G_SEG_STEPS] += 1
+    c = gi[G_COARSE]
+    if c > 0 and c <= 2 * d <= 3 * c:
+        gi[G_ONE_SUM] += d
+        gi[G_ONE_N] += 1
+    if n == 4 or n == 8 or n % 16 == 0:
+        new = _coarse_nominal(gi, min(n, STEP_WINDOW))
+        if c > 0 and 5 * new > 6 * c:     # slower by > 20 %: a new rate, a new segment
+            _fold_segment(gi)
+            c = 0
+        elif c > 0 and 5 * new < 4 * c:   # faster by > 20 %: the old one was a multiple
+            c = 0
+        gi[G_COARSE] = new
+        if c == 0:                  # a new coarse nominal: its single steps in the window
+            gi[G_ONE_SUM] = gi[G_ONE_N] = 0
+            for i in range(min(n, STEP_WINDOW, gi[G_SEG_STEPS])):
+                v = gi[G_STEPS + (n - 1 - i) % STEP_WINDOW]
+                if new <= 2 * v <= 3 * new:
+                    gi[G_ONE_SUM] += v
+                    gi[G_ONE_N] += 1
+
+
+@jit_inline
 def _restart(gi, gf, why, ns, seconds):
+    _fold_segment(gi)
     gi[G_COUNT + K_RESETS] += 1
     gi[G_N_ACC] = 0
     gi[G_WHY], gi[G_WHY_NS], gf[F_WHY_VALUE] = why, ns, seconds
@@ -159,6 +245,9 @@ def run_events(cfg_vec, mem, gi, gf, kind, ns, vals, count, final, st_event, st_
         kd = kind[i]
         s = ns[i]
         x, y, z = vals[i, 0], vals[i, 1], vals[i, 2]
+        if s < 0 and (kd == VELOCITY or kd == ACCELERATION or kd == FIX):
+            _refuse(gi, gf, K_STAMP, WHY_STAMP, s, s / 1e9)    # before 1970: no bag holds it
+            continue
         if kd == VELOCITY:
             if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                 _refuse(gi, gf, K_NONFINITE, WHY_NONFINITE_VELOCITY, s, 0.0)
@@ -181,9 +270,11 @@ def run_events(cfg_vec, mem, gi, gf, kind, ns, vals, count, final, st_event, st_
                                          st_event, st_ns, st_out, k)
                     _restart(gi, gf, WHY_LOOP if d < 0 else WHY_JUMP, s, abs(d) / 1e9)
                     reset = True
-                elif d > gi[G_GAP_NS]:
-                    gi[G_COUNT + K_GAPS] += 1
-                    gi[G_EVENTS] += 1
+                else:
+                    if d > gi[G_GAP_NS]:
+                        gi[G_COUNT + K_GAPS] += 1
+                        gi[G_EVENTS] += 1
+                    _note_step(gi, d)
             k = _release_pending(cfg, mem, gi, gf, kd == ACCELERATION, x, y, z, i, out,
                                  st_event, st_ns, st_out, k)     # unpaired: kd is VELOCITY
             gi[G_LAST_NS], gi[G_HAS_LAST] = s, 1
@@ -345,9 +436,27 @@ class Gate:
         return int(self._gi[G_EVENTS])
 
     @property
+    def nominal_rate_hz(self) -> float | None:
+        """Return the velocity samples' nominal rate (Hz): 1 / the mean single step."""
+        n = int(self._gi[G_ONE_N])
+        return n * NS_PER_S / int(self._gi[G_ONE_SUM]) if n else None
+
+    @property
+    def missing_estimated(self) -> int:
+        """Return the velocity samples lost before the gate, estimated from the stamps."""
+        gi = self._gi
+        missing = int(gi[G_MISSING_DONE])
+        if gi[G_ONE_N] > 0:
+            nominal = int(gi[G_ONE_SUM]) / int(gi[G_ONE_N])
+            missing += max(0, math.floor(int(gi[G_SPAN]) / nominal + 0.5) - int(gi[G_SEG_STEPS]))
+        return missing
+
+    @property
     def counters(self) -> dict[str, int]:
-        """Every counter of the gate (COUNTERS order)."""
-        return {name: int(self._gi[G_COUNT + j]) for j, name in enumerate(COUNTERS)}
+        """Every counter of the gate (COUNTERS order), then ``missing_estimated``."""
+        counts = {name: int(self._gi[G_COUNT + j]) for j, name in enumerate(COUNTERS)}
+        counts['missing_estimated'] = self.missing_estimated
+        return counts
 
     @property
     def rejected(self) -> int:
@@ -372,6 +481,7 @@ class Gate:
                               f"{lim['max_acceleration']:g}",
             WHY_BACKWARDS: f'velocity: stamp goes back {value:.6g} s (late or out of order)',
             WHY_DUPLICATE: 'velocity: duplicate stamp',
+            WHY_STAMP: f'stamp {value:.9g} s is before 1970 (negative): no bag can hold it',
             WHY_FIX: f'fix: latitude {value!r} is not finite degrees within '
                      f'+/-{LATITUDE_LIMIT_DEG} (or the longitude is not finite)',
             WHY_LOOP: f'time jumped back {value:.6g} s (> reset_threshold '

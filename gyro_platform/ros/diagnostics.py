@@ -9,8 +9,8 @@ Levels
 ------
 ERROR  the recording failed, the simulator refused a sample, or the quaternion norm error
        exceeds :data:`NORM_ERROR_LIMIT`;
-WARN   no base/velocity in the last period, or samples were rejected, gaps seen or the
-       simulation reset during the last period;
+WARN   no base/velocity in the last period, or samples were rejected, gaps seen, samples
+       missing between the stamps or the simulation reset during the last period;
 OK     otherwise.
 """
 from __future__ import annotations
@@ -31,6 +31,7 @@ REJECTION_REASONS = {
     'rejected_duplicate': 'duplicate stamp',
     'rejected_fix': 'fix not finite or beyond the latitude limit',
     'rejected_kinematics': 'the simulator cannot take it (see last_rejection)',
+    'rejected_stamp': 'stamp before 1970',
 }
 assert tuple(REJECTION_REASONS) == REJECTIONS
 
@@ -99,6 +100,9 @@ def assess(s: DiagnosticsSnapshot) -> tuple[int, str]:
                 if s.delta(k) > 0]
     if s.delta('gaps') > 0:
         problems.append(f"{s.delta('gaps')} gap(s) longer than max_gap")
+    if s.delta('missing_estimated') > 0:
+        problems.append(f"{s.delta('missing_estimated')} sample(s) missing between the stamps "
+                        '(lost before the node)')
     if s.delta('resets') > 0:
         problems.append(f"{s.delta('resets')} reset(s): the simulation restarted (time "
                         'jumped back beyond reset_threshold or forward beyond max_bridge)')
@@ -121,10 +125,11 @@ def to_message(s: DiagnosticsSnapshot, stamp) -> DiagnosticArray:
     """
     Return a DiagnosticArray of one status ``'<node>: simulator'`` (diagnostic_updater style).
 
-    Keys (values are strings): input_rate_hz, received, accepted, every gate counter
-    (rejected_nonfinite, rejected_speed, rejected_acceleration, rejected_backwards,
+    Keys (values are strings): input_rate_hz, received, every gate counter (accepted,
+    rejected_nonfinite, rejected_speed, rejected_acceleration, rejected_backwards,
     rejected_duplicate, rejected_fix, rejected_kinematics, gaps, resets, unpaired,
-    late_acceleration), rejected_total, published, step_errors,
+    late_acceleration, unmatched_acceleration, no_fix, rejected_stamp, missing_estimated: the
+    samples lost before the node, from the stamps), rejected_total, published, step_errors,
     integration_step_s, substeps, quaternion_norm_error, last_sample_time_s, last_rejection,
     and, when recording, bag_path, recorded, record_dropped; then ``extra`` (the node adds
     velocity_publishers, acceleration_publishers, fix_publishers: writers matched by its

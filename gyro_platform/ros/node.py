@@ -156,6 +156,7 @@ class GyroPlatformNode(Node):
             (self.pub_diagnostics.topic_name, DIAGNOSTICS_TYPE, OUTPUT_QOS_PROFILE),
         ]
         recording = NodeRecording(self.values['bag_path'], topics)
+        self._recording_failure_told = recording.error is not None
         if recording.error:
             self.get_logger().error(recording.error + '; simulating and publishing without it')
         else:
@@ -275,7 +276,7 @@ class GyroPlatformNode(Node):
             last_rejection=self.gate.last_rejection,
             recording_path=None if rec is None else rec.path,
             recording_error=None if rec is None else rec.error,
-            recorded=0 if rec is None else rec.written,
+            recorded=0 if rec is None else rec.on_disk,
             record_dropped=0 if rec is None else rec.dropped,
             extra={'undecodable': self.undecodable,
                    'velocity_publishers': self.sub_velocity.get_publisher_count(),
@@ -287,13 +288,14 @@ class GyroPlatformNode(Node):
 
     def _publish_diagnostics(self) -> None:
         rec = self.recording
-        was_failed = rec is not None and rec.writer is not None and rec.failed
         msg = to_message(self.snapshot(), self.get_clock().now().to_msg())
         self.pub_diagnostics.publish(msg)
         if rec is not None:
             self._record(self.pub_diagnostics.topic_name, msg)
-        if rec is not None and rec.failed and not was_failed:
-            self.get_logger().error(f'{rec.error}; still simulating and publishing')
+            if rec.failed and not self._recording_failure_told:   # once; then counted
+                self._recording_failure_told = True
+                self.get_logger().error(f'{rec.error}; still simulating and publishing '
+                                        '(record_dropped counts what is lost)')
 
     def close(self) -> None:
         """Finalise the recording (idempotent); called on every way out."""
@@ -339,7 +341,7 @@ def _body(args: list[str]) -> int:
 
 def main(argv=None) -> int:
     """Console script ``gyro_platform_node``."""
-    return run_process(NODE_NAME, _body, argv)
+    return run_process(NODE_NAME, _body, argv, node_name=NODE_NAME)
 
 
 if __name__ == '__main__':

@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 from typing import Callable, Sequence
 
+from gyro_platform.config import check_params_file
 from gyro_platform.core.parameters import ParameterError
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -71,14 +72,42 @@ def spin(node, use_events_executor: bool = False) -> None:
         executor.shutdown(timeout_sec=1.0)
 
 
+def params_files(args: Sequence[str]) -> tuple[list[str], str | None]:
+    """Find the ``--params-file`` paths of the ROS arguments and a ``-r __node:=NAME`` remap."""
+    files, node_name, ros = [], None, False
+    tokens = iter(args)
+    for token in tokens:
+        if token == '--ros-args':
+            ros = True
+        elif token == '--':
+            ros = False
+        elif ros and token == '--params-file':
+            files.append(next(tokens, ''))
+        elif ros and token in ('-r', '--remap'):
+            rule = next(tokens, '')
+            if rule.startswith('__node:='):
+                node_name = rule.split(':=', 1)[1]
+    return files, node_name
+
+
 def run_process(prog: str, body: Callable[[list[str]], int],
-                argv: Sequence[str] | None = None) -> int:
+                argv: Sequence[str] | None = None, node_name: str | None = None) -> int:
     """
     Run ``body(non_ros_args)`` inside rclpy init/shutdown; map errors to exit codes.
 
-    ``body`` creates its node(s), spins, and destroys them in its own ``finally``.
+    ``body`` creates its node(s), spins, and destroys them in its own ``finally``.  With
+    ``node_name``, every ``--params-file`` is checked first (rclpy would start silently with
+    an empty one, or one with no block for the node).
     """
     args = list(sys.argv if argv is None else argv)
+    if node_name is not None:
+        files, remapped = params_files(args)
+        try:
+            for path in files:
+                check_params_file(path, remapped or node_name)
+        except ParameterError as err:
+            print(f'{prog}: invalid {err}', file=sys.stderr)
+            return EXIT_PARAMETER
     try:
         rclpy.init(args=args)
     except Exception as err:  # e.g. a malformed --ros-args section
@@ -95,5 +124,11 @@ def run_process(prog: str, body: Callable[[list[str]], int],
         return EXIT_PARAMETER
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_OK
+    except Exception:
+        # SIGINT/SIGTERM shut the context down while a callback was publishing: rclpy then
+        # raises from publish() (RCLError: context invalid).  That is the shutdown, not a fault.
+        if not rclpy.ok():
+            return EXIT_OK
+        raise
     finally:
         rclpy.try_shutdown()

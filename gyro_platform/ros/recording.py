@@ -75,6 +75,11 @@ class NodeRecording:
         return self.writer.written if self.writer is not None else 0
 
     @property
+    def on_disk(self) -> int:
+        """Messages whose chunk has reached the disk (what survives a SIGKILL)."""
+        return self.writer.on_disk if self.writer is not None else 0
+
+    @property
     def dropped(self) -> int:
         """Messages that could not be stored (after a failure)."""
         return self.writer.dropped if self.writer is not None else 0

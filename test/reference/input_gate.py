@@ -5,6 +5,7 @@ The production gate is the kernel of ``gyro_platform.core.gate`` (event arrays, 
 this is an independent implementation of the same rules (dicts and lists), one message at a
 time, with stamps as int nanoseconds:
 
+* a negative stamp (before 1970): rejected (``rejected_stamp``);
 * non-finite values, a speed above ``max_speed`` or an acceleration above ``max_acceleration``:
   rejected and counted;
 * a velocity stamp equal to the last one: rejected as a duplicate;
@@ -31,7 +32,9 @@ from gyro_platform.core.parameters import LATITUDE_LIMIT_DEG
 ACCEL_BUFFER = 64
 COUNTER_KEYS = ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
                 'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'gaps', 'resets',
-                'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix')
+                'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix',
+                'rejected_stamp')
+STEP_WINDOW = 64     # the recent velocity steps the coarse nominal comes from
 
 
 @dataclass(frozen=True)
@@ -72,9 +75,16 @@ class InputGate:
         self._accels: OrderedDict[int, tuple] = OrderedDict()
         self._fix: tuple[float, float] | None = None
         self._pairing = False
+        self._steps: list[int] = []              # every velocity step noted (ns)
+        self._coarse = 0                         # the coarse nominal step (ns), 0: none yet
+        self._segment: list[int] = []            # the steps of the current segment
+        self._singles: list[int] = []            # its single steps (within ±50 % of coarse)
+        self._missing_done = 0                   # missing samples of finished segments
 
     def velocity(self, ns: int, v: Sequence[float]) -> list[Sample]:
         """Take a velocity message; return the samples now ready, in order."""
+        if ns < 0:
+            return self._reject('rejected_stamp')
         v = tuple(float(x) for x in v)
         if not all(math.isfinite(x) for x in v):
             return self._reject('rejected_nonfinite')
@@ -92,10 +102,13 @@ class InputGate:
                 out += self._release_pending()
                 reset = True
                 self.counters['resets'] += 1
+                self._fold()
                 self._accels.clear()
-            elif step > round(self.limits.max_gap * 1e9):
-                gap = True
-                self.counters['gaps'] += 1
+            else:
+                if step > round(self.limits.max_gap * 1e9):
+                    gap = True
+                    self.counters['gaps'] += 1
+                self._count_missing(step)
         out += self._release_pending()
         sample = Sample(ns, v, reset=reset, gap=gap)
         self._last = ns
@@ -109,8 +122,57 @@ class InputGate:
             out.append(self._finish(sample))
         return out
 
+    @staticmethod
+    def _cluster(steps: list[int]) -> int:
+        """Return the middle of the smallest cluster: three or more sorted steps within 20 %."""
+        w = sorted(steps)
+        for i in range(len(w)):
+            j = i
+            while j + 1 < len(w) and 5 * w[j + 1] <= 6 * w[i]:
+                j += 1
+            if j - i >= 2:
+                return w[(i + j) // 2]
+        return w[len(w) // 2]
+
+    def _segment_missing(self) -> int:
+        if not self._singles:
+            return 0
+        nominal = sum(self._singles) / len(self._singles)
+        return max(0, math.floor(sum(self._segment) / nominal + 0.5) - len(self._segment))
+
+    def _fold(self) -> None:
+        self._missing_done += self._segment_missing()
+        self._segment, self._singles = [], []
+
+    def _count_missing(self, step: int) -> None:
+        """Note a step: the span in nominal intervals, less the steps (see the gate docstring)."""
+        self._steps.append(step)
+        self._segment.append(step)
+        c = self._coarse
+        if c and c <= 2 * step <= 3 * c:
+            self._singles.append(step)
+        n = len(self._steps)
+        if n in (4, 8) or n % 16 == 0:
+            new = self._cluster(self._steps[-STEP_WINDOW:])
+            if c and 5 * new > 6 * c:          # slower: a new segment
+                self._fold()
+                c = 0
+            elif c and 5 * new < 4 * c:        # faster: the same segment, a finer nominal
+                c = 0
+            self._coarse = new
+            if not c:
+                k = min(STEP_WINDOW, len(self._segment))
+                recent = self._steps[len(self._steps) - k:]
+                self._singles = [v for v in recent if new <= 2 * v <= 3 * new]
+
+    @property
+    def missing_estimated(self) -> int:
+        return self._missing_done + self._segment_missing()
+
     def acceleration(self, ns: int, a: Sequence[float]) -> list[Sample]:
         """Take an acceleration message; return the samples now ready."""
+        if ns < 0:
+            return self._reject('rejected_stamp')
         a = tuple(float(x) for x in a)
         if not all(math.isfinite(x) for x in a):
             return self._reject('rejected_nonfinite')
@@ -132,6 +194,8 @@ class InputGate:
 
     def fix(self, ns: int, latitude: float, longitude: float, status: int) -> list[Sample]:
         """Take a position fix in degrees; it applies to the next velocity sample released."""
+        if ns < 0:
+            return self._reject('rejected_stamp')
         if status == -1:
             self.counters['no_fix'] += 1
             return []

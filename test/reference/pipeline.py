@@ -26,7 +26,7 @@ class SimulationPipeline:
     def counters(self) -> dict:
         """Return the gate's counters with ``accepted`` and ``rejected_kinematics``."""
         return {'accepted': self.accepted, 'rejected_kinematics': self.rejected_kinematics,
-                **self.gate.counters}
+                **self.gate.counters, 'missing_estimated': self.gate.missing_estimated}
 
     def velocity(self, ns, v):
         return self._run(self.gate.velocity(ns, v))
