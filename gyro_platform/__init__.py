@@ -5,6 +5,7 @@ The physics core (``gyro_platform.core``) knows nothing of ROS; ROS lives in
 ``gyro_platform.ros``, bags in ``gyro_platform.bag``.  The physics as implemented, with the
 papers' equation numbers, is in docs/physics.md.
 """
+from gyro_platform.campaign import run_campaign  # noqa: F401
 from gyro_platform.core.ensemble import EnsembleResult, simulate_ensemble  # noqa: F401
 from gyro_platform.core.errors import KinematicsError  # noqa: F401
 from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError  # noqa: F401

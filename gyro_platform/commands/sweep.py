@@ -1,11 +1,15 @@
 """
 ``gyro-platform sweep``: a Monte Carlo of initial tilts, or a sweep of one parameter.
 
-Runs an ensemble (:func:`gyro_platform.core.ensemble.simulate_ensemble`) over a built-in
-scenario of :mod:`gyro_platform.core.scenarios`, prints a table of the outcome per member
-(max tilt, when, final tilt) and writes a PNG of the spread: the max tilt against the swept
-parameter (for ``--parameter tuning_ratio`` the ratio I1/(lm R) of a physical pendulum), or
-the distribution of the max tilt for a Monte Carlo.
+Runs a campaign (:func:`gyro_platform.campaign.run_campaign`) over a built-in scenario of
+:mod:`gyro_platform.core.scenarios` or the base motion of a bag: in this process, on
+``--workers N`` local worker processes, or on the Dask scheduler at ``--scheduler ADDRESS``.
+Everything goes into a campaign directory, by default a fresh ``bags/sweep_<YYYYmmdd-HHMMSS>``
+(``_1``, ``_2`` appended if taken; nothing is overwritten): the campaign's files, and the
+plots ``envelope.png`` (the members' tilt over time: median, 25-75 % and 5-95 % bands, max)
+and, for a parameter sweep, ``max_tilt.png`` (the max tilt against the parameter), in the unit
+that suits the magnitude (arcsec, arcmin or degrees).  A table of the outcome per member is
+printed for up to :data:`TABLE_ROWS` members; all of them are in ``summary.csv``.
 """
 from __future__ import annotations
 
@@ -13,29 +17,42 @@ import argparse
 import math
 import os
 import sys
+import time
 
+from gyro_platform.campaign import (bag_motion, CampaignMismatchError, DEFAULT_BATCH_SIZE,
+                                    DEFAULT_ENVELOPE_POINTS, Members, run_campaign,
+                                    scenario_motion)
 from gyro_platform.config import core_params, load_params_file
-from gyro_platform.core.ensemble import simulate_ensemble
+from gyro_platform.core.campaign import PERCENTILE_ERROR
 from gyro_platform.core.parameters import ParameterError
-from gyro_platform.core.scenarios import make_scenario, sample_scenario, SCENARIOS
+from gyro_platform.core.scenarios import SCENARIOS
 import numpy as np
 
 TUNING_RATIO = 'tuning_ratio'
+TABLE_ROWS = 50
+ARCSEC = math.pi / (180 * 3600)  # rad
+BAGS = 'bags'
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add the ``sweep`` subcommand to the ``gyro-platform`` parser."""
     p = subparsers.add_parser(
-        'sweep', help='Monte Carlo of initial tilts or a parameter sweep (ensemble, plot)',
-        description='Simulate many platforms at once over a built-in scenario: a Monte Carlo '
-                    'of random initial tilts (--monte-carlo M), or a sweep of one parameter '
-                    '(--parameter NAME --values START STOP COUNT; tuning_ratio = I1/(lm R) of '
-                    'a physical pendulum). Prints a table and writes a PNG of the spread.')
+        'sweep', help='Monte Carlo of initial tilts or a parameter sweep (campaign, plots)',
+        description='Simulate many platforms over one base motion (a built-in scenario or a '
+                    'bag): a Monte Carlo of random initial tilts (--monte-carlo M), or a sweep '
+                    'of one parameter (--parameter NAME --values START STOP COUNT; '
+                    'tuning_ratio = I1/(lm R) of a physical pendulum). Runs in this process, '
+                    'on --workers N local processes or on a Dask --scheduler, and writes a '
+                    'campaign directory with its plots.')
     p.add_argument('--scenario', default='ship', choices=SCENARIOS,
                    help='base motion (default: %(default)s)')
-    p.add_argument('--duration', type=float, default=600.0, help='s (default: %(default)s)')
+    p.add_argument('--bag', metavar='BAG', default=None,
+                   help='take the base motion from this bag instead (/base/velocity, '
+                        '/base/acceleration, /base/fix)')
+    p.add_argument('--duration', type=float, default=600.0,
+                   help='scenario length, s (default: %(default)s)')
     p.add_argument('--rate', type=float, default=100.0,
-                   help='sample rate, Hz (default: %(default)s)')
+                   help='scenario sample rate, Hz (default: %(default)s)')
     p.add_argument('--system', default=None,
                    help='system (default: schuler_pendulum; physical_pendulum for tuning_ratio)')
     p.add_argument('--params', metavar='FILE', help='ROS parameters file for the base parameters')
@@ -51,7 +68,17 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument('--initial-tilt', type=float, default=0.0,
                    help='initial tilt about x for a sweep, rad (default: %(default)s: the '
                    'spread then shows what the base motion alone does to each member)')
-    p.add_argument('-o', '--output', default='sweep.png', help='PNG file (default: %(default)s)')
+    p.add_argument('--workers', type=int, metavar='N', default=0,
+                   help='run on a local Dask cluster of N worker processes (127.0.0.1)')
+    p.add_argument('--scheduler', metavar='ADDRESS', default=None,
+                   help='run on the Dask scheduler at ADDRESS, e.g. tcp://10.0.0.5:8786')
+    p.add_argument('--batch-size', type=int, default=DEFAULT_BATCH_SIZE,
+                   help='members per batch (default: %(default)s)')
+    p.add_argument('--envelope-points', type=int, default=DEFAULT_ENVELOPE_POINTS,
+                   help='time points of the tilt envelope (default: %(default)s)')
+    p.add_argument('-o', '--output', default=None, metavar='DIR',
+                   help='campaign directory (default: a new bags/sweep_<time>); an unfinished '
+                        'campaign of the same sweep there is finished')
     p.set_defaults(func=run)
     return p
 
@@ -59,6 +86,52 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def _fail(message: str) -> int:
     print(f'gyro-platform: error: {message}', file=sys.stderr)
     return 2
+
+
+def fresh_directory(parent: str = BAGS, prefix: str = 'sweep') -> str:
+    """Create and return ``parent/prefix_<YYYYmmdd-HHMMSS>`` (``_1``, ``_2``... if taken)."""
+    base = os.path.join(parent, f'{prefix}_{time.strftime("%Y%m%d-%H%M%S")}')
+    os.makedirs(parent, exist_ok=True)
+    n, path = 0, base
+    while True:
+        try:
+            os.mkdir(path)
+            return path
+        except FileExistsError:
+            n += 1
+            path = f'{base}_{n}'
+
+
+def tilt_unit(largest: float) -> tuple[str, float]:
+    """Return (unit name, radians per unit) that suits angles up to ``largest`` rad."""
+    if largest < 60 * ARCSEC:
+        return 'arcsec', ARCSEC
+    if largest < math.radians(1.0):
+        return 'arcmin', 60 * ARCSEC
+    return 'deg', math.radians(1.0)
+
+
+def _members(args, params) -> tuple[Members, np.ndarray, str] | str:
+    """Return the members, the x value of each and its label; or an error message."""
+    radius = params.get('earth_radius', 6_371_000.0)
+    lm = params.get('pendulosity', 1.0)
+    if args.monte_carlo:
+        rng = np.random.default_rng(args.seed)
+        tilts = np.zeros((args.monte_carlo, 3))
+        tilts[:, :2] = rng.normal(0.0, args.tilt_sigma, (args.monte_carlo, 2))
+        return Members(initial_error=tilts), np.hypot(tilts[:, 0], tilts[:, 1]), \
+            'initial tilt (rad)'
+    start, stop, count = args.values
+    if count < 1 or count != int(count):
+        return '--values COUNT must be a positive integer'
+    x = np.linspace(start, stop, int(count))
+    name, values = args.parameter, x
+    if name == TUNING_RATIO:
+        name, values = 'equatorial_inertia', x * lm * radius
+        params.setdefault('polar_inertia', lm * radius)
+    label = 'I1/(lm R)' if args.parameter == TUNING_RATIO else args.parameter
+    return (Members(initial_error=np.tile([args.initial_tilt, 0.0, 0.0], (len(x), 1)),
+                    overrides={name: values}), x, label)
 
 
 def run(args) -> int:
@@ -69,72 +142,120 @@ def run(args) -> int:
         return _fail('--parameter needs --values START STOP COUNT')
     if not (args.duration > 0 and args.rate > 0 and math.isfinite(args.duration * args.rate)):
         return _fail('--duration and --rate must be positive')
-    if os.path.exists(args.output):
-        return _fail(f'{args.output} exists; not overwritten')
+    if args.workers < 0 or (args.workers and args.scheduler):
+        return _fail('give --workers N (N > 0) or --scheduler ADDRESS, not both')
+    if args.batch_size < 1 or args.envelope_points < 2:
+        return _fail('--batch-size must be >= 1 and --envelope-points >= 2')
     params = {}
     if args.params:
         params = core_params(load_params_file(args.params))
     params['system'] = args.system or params.get('system') or (
         'physical_pendulum' if args.parameter == TUNING_RATIO else 'schuler_pendulum')
+    made = _members(args, params)
+    if isinstance(made, str):
+        return _fail(made)
+    members, x, x_label = made
     try:
-        scenario = make_scenario(args.scenario)
+        motion = (bag_motion(args.bag) if args.bag else
+                  scenario_motion(args.scenario, args.duration, args.rate))
     except ValueError as err:
         return _fail(str(err))
-    t = np.arange(int(round(args.duration * args.rate)) + 1) / args.rate
-    motion = sample_scenario(scenario, t)
-    radius = params.get('earth_radius', 6_371_000.0)
-    lm = params.get('pendulosity', 1.0)
-    kwargs = {}
-    if args.monte_carlo:
-        rng = np.random.default_rng(args.seed)
-        tilts = np.zeros((args.monte_carlo, 3))
-        tilts[:, :2] = rng.normal(0.0, args.tilt_sigma, (args.monte_carlo, 2))
-        kwargs['initial_error'] = tilts
-        x, x_label = np.hypot(tilts[:, 0], tilts[:, 1]), 'initial tilt (rad)'
-    else:
-        start, stop, count = args.values
-        if count < 1 or count != int(count):
-            return _fail('--values COUNT must be a positive integer')
-        x = np.linspace(start, stop, int(count))
-        name, values = args.parameter, x
-        if name == TUNING_RATIO:
-            name, values = 'equatorial_inertia', x * lm * radius
-            params.setdefault('polar_inertia', lm * radius)
-        kwargs['overrides'] = {name: values}
-        kwargs['initial_error'] = np.tile([args.initial_tilt, 0.0, 0.0], (len(x), 1))
-        x_label = 'I1/(lm R)' if args.parameter == TUNING_RATIO else args.parameter
+    output = args.output or fresh_directory()
     try:
-        result = simulate_ensemble(params, t, motion['velocity'], motion['acceleration'],
-                                   keep='summary', **kwargs)
-    except (ParameterError, ValueError) as err:
+        result = run_campaign(params, motion, members, output, batch_size=args.batch_size,
+                              envelope_points=args.envelope_points, workers=args.workers or None,
+                              scheduler=args.scheduler)
+    except (ParameterError, CampaignMismatchError, ValueError) as err:
+        _remove_if_empty(output, keep=args.output is not None)
         return _fail(str(err))
-    print(_table(x, x_label, result))
-    _plot(args.output, x, x_label, result, args)
-    print(f'plot: {args.output}')
+    print(_table(x, x_label, result.summary))
+    where = (f'{args.workers} local workers' if args.workers else
+             f'scheduler {args.scheduler}' if args.scheduler else 'this process')
+    print(f'campaign: {output} ({result.batches_run} batches run on {where}, '
+          f'{result.batches_skipped} already done, {result.wall_s:.1f} s)')
+    title = (f'{os.path.basename(args.bag)}' if args.bag else
+             f'{args.scenario}, {args.duration:g} s at {args.rate:g} Hz') + \
+        f', {len(members)} platforms'
+    plots = [_plot_envelope(os.path.join(output, 'envelope.png'), result.envelope, title)]
+    if not args.monte_carlo:
+        plots.append(_plot_max_tilt(os.path.join(output, 'max_tilt.png'), x, x_label,
+                                    result.summary['max_tilt'], title))
+    print('plots: ' + ', '.join(plots))
     return 0
 
 
-def _table(x, x_label, result) -> str:
-    rows = [f"{x_label:>20}  {'max tilt/rad':>14}  {'at/s':>10}  {'final tilt/rad':>14}"]
-    for i in np.argsort(x, kind='stable'):
-        rows.append(f'{x[i]:>20.6g}  {result.max_tilt[i]:>14.6e}  '
-                    f'{result.max_tilt_time[i]:>10.2f}  {result.final_tilt[i]:>14.6e}')
-    rows.append(f'members: {len(x)}; max tilt: min {result.max_tilt.min():.6e}, '
-                f'median {np.median(result.max_tilt):.6e}, max {result.max_tilt.max():.6e} rad')
+def _remove_if_empty(path: str, keep: bool) -> None:
+    """Remove a directory this command created for a campaign that never started."""
+    if not keep and os.path.isdir(path) and not os.listdir(path):
+        os.rmdir(path)
+
+
+def _table(x, x_label, summary) -> str:
+    max_tilt, at, final = summary['max_tilt'], summary['max_tilt_time'], summary['final_tilt']
+    rows = []
+    if len(x) <= TABLE_ROWS:
+        rows.append(f"{x_label:>20}  {'max tilt/rad':>14}  {'at/s':>10}  "
+                    f"{'final tilt/rad':>14}")
+        for i in np.argsort(x, kind='stable'):
+            rows.append(f'{x[i]:>20.6g}  {max_tilt[i]:>14.6e}  {at[i]:>10.2f}  '
+                        f'{final[i]:>14.6e}')
+    unit, scale = tilt_unit(float(max_tilt.max()))
+    rows.append(f'members: {len(x)}; max tilt: min {max_tilt.min():.6e}, median '
+                f'{np.median(max_tilt):.6e}, max {max_tilt.max():.6e} rad (median '
+                f'{np.median(max_tilt) / scale:.4g} {unit})')
     return '\n'.join(rows)
 
 
-def _plot(path, x, x_label, result, args) -> None:
+def _time_axis(t: np.ndarray) -> tuple[np.ndarray, str]:
+    t = t - t[0]   # a bag's stamps are epoch times
+    if t[-1] > 3 * 3600:
+        return t / 3600.0, 'time (h)'
+    if t[-1] > 600:
+        return t / 60.0, 'time (min)'
+    return t, 'time (s)'
+
+
+def _figure():
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib import pyplot as plt
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.plot(x, result.max_tilt, 'o' if args.monte_carlo else 'o-', ms=3)
+    return plt, *plt.subplots(figsize=(7.5, 4.5))
+
+
+def _plot_envelope(path, envelope, title) -> str:
+    """Plot the tilt envelope over time: median, 25-75 % and 5-95 % bands, max."""
+    plt, fig, ax = _figure()
+    unit, scale = tilt_unit(float(envelope.maximum.max()))
+    t, t_label = _time_axis(envelope.t)
+    p = {q: envelope.percentile(q) / scale for q in (5, 25, 50, 75, 95)}
+    ax.fill_between(t, p[5], p[95], color='tab:blue', alpha=0.18, lw=0, label='5-95 %')
+    ax.fill_between(t, p[25], p[75], color='tab:blue', alpha=0.35, lw=0, label='25-75 %')
+    ax.plot(t, p[50], color='tab:blue', lw=1.6, label='median')
+    ax.plot(t, envelope.maximum / scale, color='tab:red', lw=0.8, ls='--', label='max')
+    ax.set_xlabel(t_label)
+    ax.set_ylabel(f'tilt ({unit})')
+    ax.set_ylim(bottom=0.0)
+    ax.set_title(f'{title}\npercentiles to {100 * PERCENTILE_ERROR:.1f} % (histogram bins)',
+                 fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc='best', fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _plot_max_tilt(path, x, x_label, max_tilt, title) -> str:
+    """Plot each member's max tilt against the swept parameter."""
+    plt, fig, ax = _figure()
+    unit, scale = tilt_unit(float(max_tilt.max()))
+    order = np.argsort(x, kind='stable')
+    ax.plot(x[order], max_tilt[order] / scale, 'o-', ms=3)
     ax.set_xlabel(x_label)
-    ax.set_ylabel('max tilt (rad)')
-    ax.set_title(f'{args.scenario}, {args.duration:g} s at {args.rate:g} Hz, '
-                 f'{len(x)} platforms')
+    ax.set_ylabel(f'max tilt ({unit})')
+    ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return path

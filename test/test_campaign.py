@@ -1,0 +1,262 @@
+"""
+Campaigns: the same bits on 2 Dask workers as in one process, restarts, lost workers, envelopes.
+
+The clusters are LocalClusters of worker processes bound to 127.0.0.1 without a dashboard;
+the campaigns are small (a few hundred members over a few hundred samples).
+"""
+import os
+import signal
+import sys
+
+import cloudpickle
+from distributed import Client, LocalCluster, WorkerPlugin
+from gyro_platform import run_campaign, simulate_ensemble
+from gyro_platform.campaign import (bag_motion, CampaignMismatchError,
+                                    load_campaign, local_cluster, Members,
+                                    scenario_motion)
+from gyro_platform.core.campaign import (BaseMotion, Envelope, envelope_grid,
+                                         PERCENTILE_ERROR, SUMMARY_FIELDS, TILT_FLOOR)
+from gyro_platform.core.parameters import ParameterError
+import numpy as np
+import pytest
+from test_bag_compat import write_rosbags_bag
+
+M = 200
+# the plugin below travels to the workers by value (test modules are not importable there)
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+
+def start_cluster(workers: int = 2) -> tuple[LocalCluster, Client]:
+    cluster = local_cluster(workers, threads_per_worker=1)
+    return cluster, Client(cluster)
+
+
+@pytest.fixture(scope='module')
+def client():
+    cluster, dask_client = start_cluster()
+    yield dask_client
+    dask_client.close()
+    cluster.close()
+
+
+@pytest.fixture(scope='module')
+def motion():
+    return scenario_motion('ship', 40.0, 10.0)   # 401 samples
+
+
+def monte_carlo(count: int = M, seed: int = 5) -> Members:
+    """Random initial tilts and rates, and a per-member tuning ratio: every kind of column."""
+    rng = np.random.default_rng(seed)
+    err = np.zeros((count, 3))
+    err[:, :2] = rng.normal(0.0, 1e-3, (count, 2))
+    return Members(initial_error=err, initial_error_rate=rng.normal(0.0, 1e-6, (count, 3)),
+                   overrides={'equatorial_inertia': 6.371e6 * rng.uniform(0.9, 1.1, count)})
+
+
+PARAMS = {'system': 'physical_pendulum', 'polar_inertia': 6.371e6, 'initial_latitude': 30.0}
+
+
+def reference(motion: BaseMotion, members: Members, keep='summary'):
+    """All members in one simulate_ensemble call in this process."""
+    return simulate_ensemble(PARAMS, motion.t, motion.velocity, motion.acceleration,
+                             motion.position, keep=keep, **members.ensemble_arguments())
+
+
+def assert_same_summaries(summary: dict, ref) -> None:
+    for name, _ in SUMMARY_FIELDS:
+        assert np.array_equal(summary[name], getattr(ref, name)), name
+
+
+def assert_same_envelope(env: Envelope, ref_tilt: np.ndarray, t: np.ndarray, points: int):
+    """Exact parts bit for bit; mean, std to rounding; percentiles within the stated error."""
+    grid = envelope_grid(len(t), points)
+    whole = Envelope.of_tilt(ref_tilt, t, grid)
+    for name in ('sample_index', 't', 'count', 'minimum', 'maximum', 'histogram'):
+        assert np.array_equal(getattr(env, name), getattr(whole, name)), name
+    np.testing.assert_allclose(env.mean, whole.mean, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(env.std, whole.std, rtol=1e-9, atol=1e-18)
+    x = ref_tilt[:, grid]
+    for q in (0, 5, 25, 50, 75, 95, 100):
+        exact = np.percentile(x, q, axis=0, method='inverted_cdf')
+        got = env.percentile(q)
+        big = exact >= TILT_FLOOR
+        assert np.all(np.abs(got[big] / exact[big] - 1) <= PERCENTILE_ERROR * (1 + 1e-9)), q
+        assert np.all(np.abs(got[~big] - exact[~big]) <= TILT_FLOOR), q
+
+
+def test_envelope_merges_exactly_and_percentiles_within_half_a_bin():
+    rng = np.random.default_rng(2)
+    # tilts over 9 decades, exact zeros and values below the floor included
+    tilt = 10.0 ** rng.uniform(-12, -3, (500, 60))
+    tilt[::17, 3] = 0.0
+    tilt[:5] = 3e-11
+    t = np.arange(60) * 0.5
+    grid = envelope_grid(60, 25)
+    assert grid[0] == 0 and grid[-1] == 59 and len(grid) == 25
+    merged = None
+    for a, b in ((0, 7), (7, 200), (200, 201), (201, 500)):
+        part = Envelope.of_tilt(tilt[a:b], t, grid)
+        merged = part if merged is None else merged.merge(part)
+    assert merged.count.tolist() == [500] * 25
+    assert_same_envelope(merged, tilt, t, 25)
+    # merging in another order changes no exact part
+    other = Envelope.of_tilt(tilt[250:], t, grid).merge(Envelope.of_tilt(tilt[:250], t, grid))
+    assert np.array_equal(other.histogram, merged.histogram)
+    assert np.array_equal(other.maximum, merged.maximum)
+
+
+def test_in_process_campaign_equals_one_ensemble(motion, tmp_path):
+    """Batches of 37 (not whole member chunks): every member's summary bit for bit."""
+    members = monte_carlo()
+    result = run_campaign(PARAMS, motion, members, str(tmp_path / 'c'), batch_size=37,
+                          envelope_points=50, keep_tilt=True)
+    ref = reference(motion, members, keep='tilt')
+    assert result.batches_run == 6 and result.batches_skipped == 0
+    assert_same_summaries(result.summary, ref)
+    assert np.array_equal(result.tilt, ref.tilt)
+    assert_same_envelope(result.envelope, ref.tilt, motion.t, 50)
+    files = sorted(os.listdir(tmp_path / 'c'))
+    assert files == ['batches', 'campaign.json', 'envelope.csv', 'envelope.npz',
+                     'members.npz', 'summary.csv']
+    table = np.loadtxt(tmp_path / 'c' / 'summary.csv', delimiter=',', skiprows=1)
+    assert table.shape[0] == M
+    assert np.array_equal(table[:, 0], np.arange(M))
+    header = open(tmp_path / 'c' / 'summary.csv').readline().strip().split(',')
+    assert np.array_equal(table[:, header.index('max_tilt_rad')], ref.max_tilt)
+
+
+def test_two_workers_equal_one_process_bit_for_bit(client, motion, tmp_path):
+    members = monte_carlo()
+    pids = set(client.run(os.getpid).values())
+    assert len(pids) == 2 and os.getpid() not in pids
+    result = run_campaign(PARAMS, motion, members, str(tmp_path / 'c'), batch_size=48,
+                          envelope_points=40, client=client)
+    ref = reference(motion, members, keep='tilt')
+    assert result.batches_run == 5 and len(result.batch_compute_s) == 5
+    assert_same_summaries(result.summary, ref)
+    assert_same_envelope(result.envelope, ref.tilt, motion.t, 40)
+    assert set(result.batch_process_ids) <= pids   # the workers ran them, not this process
+
+
+def test_rerun_skips_finished_batches_and_refuses_other_inputs(motion, tmp_path):
+    members = monte_carlo(150)
+    out = str(tmp_path / 'c')
+    first = run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30)
+    assert (first.batches_run, first.batches_skipped) == (5, 0)
+    for k in (1, 3):   # as if the client had stopped before these two
+        os.remove(os.path.join(out, 'batches', f'batch_{k:06d}.npz'))
+    with pytest.raises(ValueError, match='2 of 5 batches not finished'):
+        load_campaign(out)
+    calls = []
+    again = run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30,
+                         on_batch=lambda done, total: calls.append((done, total)))
+    assert (again.batches_run, again.batches_skipped) == (2, 3)
+    assert calls == [(4, 5), (5, 5)]
+    assert_same_summaries(again.summary, reference(motion, members))
+    for name in ('count', 'minimum', 'maximum', 'histogram', 'mean', 'm2'):
+        assert np.array_equal(getattr(again.envelope, name), getattr(first.envelope, name))
+    done = run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30)
+    assert (done.batches_run, done.batches_skipped) == (0, 5)
+    with pytest.raises(CampaignMismatchError, match='batch_size'):
+        run_campaign(PARAMS, motion, members, out, batch_size=64, envelope_points=30)
+    with pytest.raises(CampaignMismatchError, match='members'):
+        run_campaign(PARAMS, motion, monte_carlo(150, seed=6), out, batch_size=32,
+                     envelope_points=30)
+
+
+def test_bad_member_fails_before_any_work_is_sent(client, motion, tmp_path):
+    members = monte_carlo()
+    members.overrides['pendulosity'] = np.ones(M)
+    members.overrides['pendulosity'][137] = 2e6   # beyond the allowed 1e6
+    count = client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.transition_counter)
+    with pytest.raises(ParameterError, match='member 137') as err:
+        run_campaign(PARAMS, motion, members, str(tmp_path / 'c'), batch_size=48,
+                     client=client)
+    assert 'pendulosity' in str(err.value) and '\n' not in str(err.value)
+    assert client.run_on_scheduler(
+        lambda dask_scheduler: dask_scheduler.transition_counter) == count
+    assert not os.path.exists(tmp_path / 'c')
+
+
+class KillOnce(WorkerPlugin):
+    """On a worker: the first run of the batch starting at ``start`` dies half-way through."""
+
+    name = 'kill-once'
+
+    def __init__(self, marker: str, log: str, start: int):
+        self.marker, self.log, self.start = marker, log, start
+
+    def setup(self, worker):
+        from gyro_platform.core import campaign
+        real = campaign.simulate_ensemble
+        plugin = self
+
+        def simulate_then_die(*args, member_index, **kwargs):
+            if int(member_index[0]) == plugin.start:
+                with open(plugin.log, 'a') as f:
+                    f.write(f'{os.getpid()}\n')
+                if not os.path.exists(plugin.marker):
+                    open(plugin.marker, 'w').close()
+                    # real work first, so the worker dies in the middle of the batch
+                    real(*args, member_index=member_index[:8], **_first(kwargs, 8))
+                    os.kill(os.getpid(), signal.SIGKILL)
+            return real(*args, member_index=member_index, **kwargs)
+        campaign.simulate_ensemble = simulate_then_die
+
+
+def _first(kwargs: dict, n: int) -> dict:
+    out = dict(kwargs)
+    for name in ('initial_error', 'initial_error_rate'):
+        if out.get(name) is not None:
+            out[name] = out[name][:n]
+    out['overrides'] = {k: v[:n] for k, v in (out.get('overrides') or {}).items()} or None
+    return out
+
+
+def test_killed_worker_is_survived(motion, tmp_path):
+    cluster, dask_client = start_cluster()
+    try:
+        marker, log = str(tmp_path / 'killed'), str(tmp_path / 'runs')
+        dask_client.register_plugin(KillOnce(marker, log, start=96))
+        before = set(dask_client.run(os.getpid).values())
+        members = monte_carlo()
+        result = run_campaign(PARAMS, motion, members, str(tmp_path / 'c'), batch_size=48,
+                              envelope_points=40, client=dask_client)
+        runs = open(log).read().split()
+        after = set(dask_client.run(os.getpid).values())
+    finally:
+        dask_client.close()
+        cluster.close()
+    assert os.path.exists(marker)
+    # the batch of members 96..143 began twice, in two processes: the first one was killed
+    assert len(runs) == 2 and runs[0] != runs[1] and int(runs[0]) in before
+    assert int(runs[0]) not in after
+    assert result.batches_run == 5
+    ref = reference(motion, members, keep='tilt')
+    assert_same_summaries(result.summary, ref)
+    assert_same_envelope(result.envelope, ref.tilt, motion.t, 40)
+
+
+def test_campaign_over_a_bag(tmp_path):
+    bag = write_rosbags_bag(tmp_path / 'bag', n=300)
+    motion = bag_motion(str(bag))
+    assert motion.t.shape == (300,) and motion.acceleration is not None
+    assert motion.position is None
+    assert motion.t[0] == 1.0 and motion.t[1] == 1.01
+    np.testing.assert_array_equal(motion.velocity[:, 1], 10.0)
+    members = monte_carlo(70)
+    result = run_campaign(PARAMS, motion, members, str(tmp_path / 'c'), batch_size=30)
+    assert result.batches_run == 3
+    assert_same_summaries(result.summary, reference(motion, members))
+    meta = open(tmp_path / 'c' / 'campaign.json').read()
+    assert str(bag) in meta and motion.fingerprint() in meta
+
+
+def test_members_checks():
+    with pytest.raises(ValueError, match='differ in length'):
+        Members(initial_error=np.zeros((3, 3)), overrides={'spin_rate': [1.0, 2.0]})
+    with pytest.raises(ValueError, match='per-member values'):
+        Members()
+    m = Members(overrides={'noise_seed': np.arange(5)})
+    assert m.rows(1, 3).overrides['noise_seed'].tolist() == [1, 2]
+    assert Members.from_columns(m.columns()).fingerprint() == m.fingerprint()
