@@ -2,8 +2,8 @@
 `make bench`: every benchmark, one after the other, each printing its figures.
 
 Figures are measured side by side in one run (ours against scipy, the numpy path, the plain
-decoder); nothing here is a pass/fail test.  `python bench/run_all.py core node replay` runs a
-subset.
+decoder, one process against Dask workers); nothing here is a pass/fail test.
+`python bench/run_all.py core node replay campaign` runs a subset.
 """
 import importlib
 import os
@@ -11,7 +11,7 @@ import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-BENCHES = ('core', 'node', 'replay')
+BENCHES = ('core', 'node', 'replay', 'campaign')
 
 
 def main(argv=None) -> int:

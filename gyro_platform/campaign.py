@@ -294,9 +294,29 @@ def _dask_versions() -> dict[str, str]:
 def _batch_task(params, motion, members, start, grid, keep_tilt):
     """Run one batch (on a worker): its result, its compute time (s) and the process id."""
     with _KERNEL_LOCK:
+        _numba_threads()
         began = time.perf_counter()
         result = run_batch(params, motion, members, start, grid, keep_tilt)
         return result, time.perf_counter() - began, os.getpid()
+
+
+def _numba_threads() -> None:
+    """
+    Use NUMBA_NUM_THREADS threads in this thread's parallel kernels.
+
+    A LocalCluster's worker sets its environment after it has imported numba (a spawned
+    process first imports the parent's main module), so numba has not read the variable.
+    """
+    wanted = os.environ.get('NUMBA_NUM_THREADS')
+    if not wanted:
+        return
+    try:
+        import numba
+    except ImportError:
+        return
+    n = max(1, min(int(wanted), numba.config.NUMBA_NUM_THREADS))
+    if numba.get_num_threads() != n:
+        numba.set_num_threads(n)
 
 
 def _hold(value):
@@ -346,7 +366,10 @@ def local_cluster(workers: int, threads_per_worker: int | None = None, **env):
 
     One Dask thread per worker, ``threads_per_worker`` numba threads each (default: the cores
     shared evenly); no dashboard, and the scheduler's HTTP endpoint on a free loopback port.
-    ``env``: more environment variables of the worker processes (e.g. ``NUMBA_CACHE_DIR``).
+    ``env``: more environment variables of the worker processes.  They are set after the
+    worker has imported the parent's main module, so settings numba reads at import
+    (``NUMBA_CACHE_DIR``) only take effect for a worker started with them, e.g. by ``dask
+    worker``; the thread count is applied at each batch.
     """
     from distributed import LocalCluster
     threads = threads_per_worker or max(1, (os.cpu_count() or 1) // workers)
