@@ -11,10 +11,10 @@ import sys
 
 from gyro_platform.bag.reader import BagReadError
 from gyro_platform.bag.writer import BagExistsError, BagWriteError
-from gyro_platform.commands import bag, info, replay, report, sweep
+from gyro_platform.commands import bag, import_track, info, replay, report, sweep
 from gyro_platform.core.parameters import ParameterError
 
-COMMANDS = (info, bag, replay, report, sweep)
+COMMANDS = (info, bag, import_track, replay, report, sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:

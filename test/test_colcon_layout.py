@@ -13,7 +13,8 @@ from conftest import child_env
 import pytest
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
-PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'gyro_platform', 'config')
+PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'gyro_platform', 'config',
+                 'launch', 'foxglove')
 EXECUTABLES = ('gyro_platform_node', 'base_motion', 'recorder', 'gyro-platform')
 SYSTEMS = ('schuler_pendulum', 'physical_pendulum', 'ins_platform', 'gyroframe',
            'instrument_vertical', 'gyrohorizoncompass', 'lagrange_top', 'general')
@@ -51,6 +52,12 @@ def test_install_layout(workspace):
     assert (install / 'share/gyro_platform/package.xml').is_file()
     configs = sorted(p.stem for p in (install / 'share/gyro_platform/config').glob('*.yaml'))
     assert configs == sorted(SYSTEMS)
+    share = install / 'share/gyro_platform'
+    assert [p.name for p in (share / 'launch').iterdir()] == ['gyro_platform.launch.py']
+    assert [p.name for p in (share / 'foxglove').iterdir()] == ['gyro_platform.json']
+    for name in ('launch/gyro_platform.launch.py', 'foxglove/gyro_platform.json'):
+        with open(os.path.join(ROOT, name), 'rb') as f:
+            assert (share / name).read_bytes() == f.read(), name
     for exe in EXECUTABLES:
         assert os.access(install / 'lib' / 'gyro_platform' / exe, os.X_OK), exe
 
