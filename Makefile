@@ -4,7 +4,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-SOURCES := $(shell find gyro_platform config -type f \( -name '*.py' -o -name '*.yaml' \)) setup.py setup.cfg package.xml
+SOURCES := $(shell find gyro_platform config launch foxglove -type f \( -name "*.py" -o -name "*.yaml" -o -name "*.json" \)) setup.py setup.cfg package.xml
 
 # Every process that starts DDS here stays on loopback, in a domain of its own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST

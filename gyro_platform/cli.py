@@ -11,10 +11,10 @@ import sys
 
 from gyro_platform.bag.reader import BagReadError
 from gyro_platform.bag.writer import BagExistsError, BagWriteError
-from gyro_platform.commands import bag, import_track, info, replay, report, sweep
+from gyro_platform.commands import bag, budget, import_track, info, replay, report, sweep
 from gyro_platform.core.parameters import ParameterError
 
-COMMANDS = (info, bag, import_track, replay, report, sweep)
+COMMANDS = (info, bag, import_track, replay, report, sweep, budget)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -22,7 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='gyro-platform',
         description='Gyro-platform simulator tools: bag info and repair, offline replay, '
-                    'reports with plots, ensembles.')
+                    'reports with plots, ensembles, error budgets.')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     sub.required = True
     for command in COMMANDS:

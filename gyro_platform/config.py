@@ -23,7 +23,22 @@ _P = ParamSpec
 NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
     _P('frame_id', 'frame', 'enu', '-',
        'header.frame_id of platform/orientation, platform/error and platform/tilt: the local '
-       'east-north-up frame at the pivot (REP 103).'),
+       'east-north-up frame at the pivot (REP 103); the parent frame of the TF.'),
+    _P('platform_frame_id', 'frame', 'platform', '-',
+       'header.frame_id of platform/imu: the platform (instrument) axes; the child frame of '
+       'the TF.'),
+    _P('imu_orientation_covariance', 'variance', 1e-18, 'rad^2',
+       'Diagonal of platform/imu orientation_covariance. The values are the simulated truth; '
+       'the default is the numerical precision (REP 145 reads all zeros as unknown).',
+       structural=True),
+    _P('imu_angular_velocity_covariance', 'variance', 1e-18, '(rad/s)^2',
+       'Diagonal of platform/imu angular_velocity_covariance (as above).', structural=True),
+    _P('imu_linear_acceleration_covariance', 'variance', 1e-12, '(m/s^2)^2',
+       'Diagonal of platform/imu linear_acceleration_covariance (as above).', structural=True),
+    _P('record_tf', 'bool', True, '-',
+       'When recording, also write /tf (tf2_msgs/msg/TFMessage, frame_id -> platform_frame_id, '
+       'one per sample) for TF viewers; the node itself cannot publish /tf (no tf2_msgs type '
+       'support here).', structural=True),
     _P('diagnostics_period', 'float', 1.0, 's',
        'Period of /diagnostics, on the steady (wall) clock so it also runs under use_sim_time.',
        low=0.01, high=3600.0, structural=True),
@@ -48,6 +63,12 @@ CORE_NAMES = tuple(spec.name for spec in CORE_PARAMETERS)
 GATE_NAMES = tuple(spec.name for spec in GATE_PARAMETERS)
 # Parameters rclpy declares by itself; not "unknown" when they appear in a params file.
 BUILTIN_NAMES = ('use_sim_time', 'start_type_description_service')
+
+
+def imu_covariances(values: dict[str, Any]) -> tuple[float, float, float]:
+    """Return the platform/imu covariance diagonals (orientation, rate, acceleration)."""
+    return (values['imu_orientation_covariance'], values['imu_angular_velocity_covariance'],
+            values['imu_linear_acceleration_covariance'])
 
 
 def core_params(values: dict[str, Any]) -> dict[str, Any]:

@@ -23,22 +23,23 @@ import sys
 import threading
 import time
 
-from gyro_platform.bag.cdr import NAVSATFIX, stamped_size, STAMPED_VECTOR
+from gyro_platform.bag.cdr import message_size, NAVSATFIX, STAMPED_VECTOR
 from gyro_platform.bag.chunks import (ACCELERATION, build_chunk, ChunkDecoder, Events, FIX,
                                       INDEX_HEAD, MESSAGE_HEAD, message_indexes, OTHER,
                                       VELOCITY)
 from gyro_platform.bag.data_section import DataSection
 from gyro_platform.bag.reader import BagInfo, BagReader, BagReadError
-from gyro_platform.bag.schemas import message_class, SchemaError
+from gyro_platform.bag.schemas import full_definition, message_class, SchemaError
 from gyro_platform.bag.writer import BagExistsError, ChunkWriter, INCOMPLETE_KEY, PARAMETERS_KEY
-from gyro_platform.config import core_params, gate_values, node_values
+from gyro_platform.config import core_params, gate_values, imu_covariances, node_values
 from gyro_platform.core.gate import COUNTERS, Gate
 from gyro_platform.topics import (absolute, ACCELERATION_TYPE, FIX_TYPE, OUTPUT_QOS,
-                                  PLATFORM_TOPICS, PLATFORM_TYPES, VELOCITY_TYPE)
+                                  PLATFORM_TOPICS, PLATFORM_TYPES, TF_MSG_TEXT, TF_TOPIC,
+                                  TF_TYPE, VELOCITY_TYPE)
 import numpy as np
 import yaml
 
-OUTPUT_TOPICS = tuple(absolute(t) for t in PLATFORM_TOPICS)
+OUTPUT_TOPICS = tuple(absolute(t) for t in PLATFORM_TOPICS) + (TF_TOPIC,)
 
 
 class ReplayInterrupted(KeyboardInterrupt):
@@ -143,7 +144,7 @@ def _check_topics(info: BagInfo, path: str, topics: dict[int, str]) -> None:
 def replay(input_path: str, output_path: str, params: dict | None = None, *,
            velocity_topic: str = '/base/velocity',
            acceleration_topic: str = '/base/acceleration', fix_topic: str = '/base/fix',
-           progress: bool = True) -> ReplaySummary:
+           tf: bool = True, progress: bool = True) -> ReplaySummary:
     """
     Replay ``input_path`` through the node's gate and simulator into a new bag ``output_path``.
 
@@ -157,6 +158,9 @@ def replay(input_path: str, output_path: str, params: dict | None = None, *,
         missing ones take the node's defaults.
     velocity_topic, acceleration_topic, fix_topic
         The base-motion topics of the input bag.
+    tf
+        Write ``/tf`` (tf2_msgs/msg/TFMessage, ``frame_id`` -> ``platform_frame_id``, one per
+        state) beside ``/platform/*``.
     progress
         Show a progress bar on stderr (only when it is a terminal).
 
@@ -187,7 +191,7 @@ def replay(input_path: str, output_path: str, params: dict | None = None, *,
     summary = ReplaySummary(str(input_path), output)
     done = False
     try:
-        _run(reader, info, gate, writer, topics, values['frame_id'], summary, progress)
+        _run(reader, info, gate, writer, topics, values, tf, summary, progress)
         done = True
     except (KeyboardInterrupt, _Terminated):
         writer.custom_data[INCOMPLETE_KEY] = (f'interrupted after {summary.messages} of '
@@ -226,7 +230,7 @@ def _on_sigterm(signum, frame):
 
 
 def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topics: dict,
-         frame_id: str, summary: ReplaySummary, progress: bool) -> None:
+         values: dict, tf: bool, summary: ReplaySummary, progress: bool) -> None:
     kinds = {topics[VELOCITY]: (VELOCITY, STAMPED_VECTOR),
              topics[ACCELERATION]: (ACCELERATION, STAMPED_VECTOR),
              topics[FIX]: (FIX, NAVSATFIX)}
@@ -243,8 +247,11 @@ def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topi
                 summary.uncopied_why[t.name] = str(err)
     for topic, msg_type in zip(OUTPUT_TOPICS, PLATFORM_TYPES):
         out_ids[topic] = writer.add_topic(topic, msg_type, OUTPUT_QOS)
-    builder = _ChunkBuilder(writer, frame_id, np.array([out_ids[t] for t in OUTPUT_TOPICS]),
-                            len(out_ids))
+    if tf:
+        out_ids[TF_TOPIC] = writer.add_topic(TF_TOPIC, TF_TYPE, OUTPUT_QOS,
+                                             full_definition(TF_TYPE, TF_MSG_TEXT))
+    builder = _ChunkBuilder(writer, values, np.array([out_ids.get(t, -1)
+                                                      for t in OUTPUT_TOPICS]), len(out_ids))
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if _main_thread() else None
     bar = _progress_bar(info.message_count, progress)
     t0 = time.perf_counter()
@@ -293,13 +300,16 @@ def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topi
 class _ChunkBuilder:
     """One output chunk per input chunk: the copied inputs and the states' messages."""
 
-    def __init__(self, writer: ChunkWriter, frame_id: str, out_channels: np.ndarray,
+    def __init__(self, writer: ChunkWriter, values: dict, out_channels: np.ndarray,
                  n_channels: int):
         self.writer = writer
-        self.frame = np.frombuffer(frame_id.encode(), dtype=np.uint8)
+        self.frame = np.frombuffer(values['frame_id'].encode(), dtype=np.uint8)
+        self.child = np.frombuffer(values['platform_frame_id'].encode(), dtype=np.uint8)
+        self.cov = np.array(imu_covariances(values))
         self.out_channels = out_channels.astype(np.int64)
         self.n_channels = n_channels
-        self.per_state = sum(MESSAGE_HEAD + stamped_size(len(self.frame), v) for v in (4, 4, 3))
+        self.per_state = sum(MESSAGE_HEAD + message_size(w, len(self.frame), len(self.child))
+                             for w in range(len(OUTPUT_TOPICS)))
         self._empty = Events()
         for name, dtype in (('off', np.int64), ('length', np.int64), ('rec', np.int64),
                             ('chan', np.int64), ('log', np.int64)):
@@ -313,13 +323,14 @@ class _ChunkBuilder:
         copied = (chans >= 0) & (chan_out[np.maximum(chans, 0)] >= 0)
         copy_bytes = int((ev.length[ev.rec[:n]][copied] + 9).sum())
         out = np.empty(copy_bytes + released.count * self.per_state, dtype=np.uint8)
-        m_cap = int(copied.sum()) + 3 * released.count
+        m_cap = int(copied.sum()) + len(self.out_channels) * released.count
         idx_chan = np.empty(m_cap, dtype=np.int64)
         idx_log = np.empty(m_cap, dtype=np.int64)
         idx_off = np.empty(m_cap, dtype=np.int64)
         size, m = build_chunk(ev.buf, ev.off, ev.length, ev.rec, ev.chan, ev.log, n, chan_out,
                               released.event, released.ns, released.rows, released.count,
-                              self.out_channels, self.frame, out, idx_chan, idx_log, idx_off)
+                              self.out_channels, self.frame, self.child, self.cov, out,
+                              idx_chan, idx_log, idx_off)
         if m == 0:
             return
         indexes = np.empty(INDEX_HEAD * (self.n_channels + 1) + 16 * m, dtype=np.uint8)

@@ -3,7 +3,7 @@ The node's interface: its topics, their types and QoS, shared by the node and th
 
 Names are relative in the node (remappable, under its namespace) and absolute in bags.  The
 order of :data:`PLATFORM_TOPICS` is the order of :mod:`gyro_platform.bag.cdr`'s ORIENTATION,
-ERROR, TILT.
+ERROR, TILT, IMU; its TF comes after them.
 """
 from __future__ import annotations
 
@@ -14,9 +14,14 @@ VELOCITY_TYPE = 'geometry_msgs/msg/TwistStamped'
 ACCELERATION_TYPE = 'geometry_msgs/msg/AccelStamped'
 FIX_TYPE = 'sensor_msgs/msg/NavSatFix'
 
-PLATFORM_TOPICS = ('platform/orientation', 'platform/error', 'platform/tilt')
+PLATFORM_TOPICS = ('platform/orientation', 'platform/error', 'platform/tilt', 'platform/imu')
 PLATFORM_TYPES = ('geometry_msgs/msg/QuaternionStamped', 'geometry_msgs/msg/QuaternionStamped',
-                  'geometry_msgs/msg/Vector3Stamped')
+                  'geometry_msgs/msg/Vector3Stamped', 'sensor_msgs/msg/Imu')
+# TF goes into bags only: tf2_msgs has no type support on these registries, so its .msg text
+# (ros2/geometry2 tf2_msgs/msg/TFMessage.msg) is here; geometry_msgs provides the rest.
+TF_TOPIC = '/tf'
+TF_TYPE = 'tf2_msgs/msg/TFMessage'
+TF_MSG_TEXT = 'geometry_msgs/TransformStamped[] transforms\n'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 

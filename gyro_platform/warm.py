@@ -13,7 +13,7 @@ import os
 import tempfile
 import time
 
-from gyro_platform.bag.cdr import decode, PlatformEncoder, STAMPED_VECTOR
+from gyro_platform.bag.cdr import decode, PlatformEncoder, STAMPED_VECTOR, TF
 from gyro_platform.bag.writer import BagWriter
 from gyro_platform.core.dead_reckoning import DeadReckoner
 from gyro_platform.core.ensemble import simulate_ensemble
@@ -41,7 +41,8 @@ def warm() -> float:
     gate.push(VELOCITY, 0, 1.0, 0.0, 0.0)
     gate.flush()
     decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR)
-    PlatformEncoder('enu').encode(0, 0, np.zeros(OUT_SIZE))
+    for which in range(TF + 1):
+        PlatformEncoder('enu').encode(which, 0, np.zeros(OUT_SIZE))
     with tempfile.TemporaryDirectory() as tmp:
         bag = os.path.join(tmp, 'warm')
         with BagWriter(bag) as writer:

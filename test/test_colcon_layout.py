@@ -51,7 +51,9 @@ def test_install_layout(workspace):
     assert (install / 'share/ament_index/resource_index/packages/gyro_platform').is_file()
     assert (install / 'share/gyro_platform/package.xml').is_file()
     configs = sorted(p.stem for p in (install / 'share/gyro_platform/config').glob('*.yaml'))
-    assert configs == sorted(SYSTEMS)
+    repo_configs = sorted(f[:-5] for f in os.listdir(os.path.join(ROOT, 'config'))
+                          if f.endswith('.yaml'))
+    assert configs == repo_configs and set(SYSTEMS) <= set(configs)   # one per system, and more
     share = install / 'share/gyro_platform'
     assert [p.name for p in (share / 'launch').iterdir()] == ['gyro_platform.launch.py']
     assert [p.name for p in (share / 'foxglove').iterdir()] == ['gyro_platform.json']

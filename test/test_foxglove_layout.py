@@ -11,6 +11,7 @@ the messages with the path's functions: the arcmin and deg/h series must say wha
 import json
 import math
 import os
+import pathlib
 import re
 import subprocess
 import sys
@@ -23,6 +24,8 @@ from gyro_platform.config import node_values
 from gyro_platform.replay import replay
 from mcap.reader import make_reader
 import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import get_typestore, Stores
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
 LAYOUT = os.path.join(ROOT, 'foxglove', 'gyro_platform.json')
@@ -115,9 +118,17 @@ class Bag:
                 self.schemas[channel.topic] = (root, schema_fields(schema.data.decode(), root))
         self.first = {}
         self.all = {}
-        for topic, _, _, msg in reader.messages():
+        # rclpy for what is installed; /tf (no tf2_msgs here) by rosbags from the bag's schema
+        for topic, _, _, msg in reader.messages([t for t in self.topics if t != '/tf']):
             self.first.setdefault(topic, msg)
             self.all.setdefault(topic, []).append(msg)
+        if '/tf' in self.topics:
+            with AnyReader([pathlib.Path(path)],
+                           default_typestore=get_typestore(Stores.EMPTY)) as bag:
+                for c, _, raw in bag.messages([c for c in bag.connections if c.topic == '/tf']):
+                    msg = bag.deserialize(raw, c.msgtype)
+                    self.first.setdefault('/tf', msg)
+                    self.all.setdefault('/tf', []).append(msg)
 
     def field_type(self, topic: str, fields: list) -> str:
         """Return the type a field path ends on, from the bag's own schema of the topic."""

@@ -15,9 +15,10 @@ from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vec
 from gyro_platform.bag.cdr import decode, DECODED, NAVSATFIX, PlatformEncoder, STAMPED_VECTOR
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import BagWriter
-from gyro_platform.config import core_params, gate_values, node_values
+from gyro_platform.config import core_params, gate_values, imu_covariances, node_values
 from gyro_platform.core.gate import ACCELERATION, FIX, Gate, VELOCITY
 from gyro_platform.replay import OUTPUT_TOPICS, replay
+from gyro_platform.topics import PLATFORM_TYPES, TF_TYPE
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
@@ -26,7 +27,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
-from sensor_msgs.msg import NavSatFix
+from sensor_msgs.msg import Imu, NavSatFix
 from std_msgs.msg import String
 import yaml
 
@@ -108,11 +109,11 @@ def anomaly_bag(path, rng):
 def one_message_at_a_time(bag, values):
     """Run the node's path over the messages: decode, ``Gate.push``, encode; the messages out."""
     gate = Gate(core_params(values), gate_values(values))
-    encoder = PlatformEncoder(values['frame_id'])
+    encoder = PlatformEncoder(values['frame_id'], values['platform_frame_id'],
+                              imu_covariances(values))
     kinds = {'/base/velocity': (VELOCITY, STAMPED_VECTOR),
              '/base/acceleration': (ACCELERATION, STAMPED_VECTOR), '/base/fix': (FIX, NAVSATFIX)}
-    types = ('geometry_msgs/msg/QuaternionStamped', 'geometry_msgs/msg/QuaternionStamped',
-             'geometry_msgs/msg/Vector3Stamped')
+    types = PLATFORM_TYPES + (TF_TYPE,)
     out = []
 
     def emit(released):
@@ -181,7 +182,8 @@ def test_replay_bag_is_read_by_rosbags_mcap_ros2_and_mcap(replays):
     tmp, bulk, _, _ = replays
     bag = tmp / 'output'
     with Reader(bag) as reader:
-        assert reader.message_count == bulk.messages - 4 + 3 * bulk.states   # 4: /platform/tilt
+        # the input's 4 /platform/tilt are replaced; 5 outputs per state, /tf among them
+        assert reader.message_count == bulk.messages - 4 + 5 * bulk.states
     with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as reader:
         tilt = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
                 if c.topic == '/platform/tilt']
@@ -209,15 +211,16 @@ def test_replay_output_cdr_is_rclpys(replays):
     The bytes differ only in the header's alignment padding (uninitialised in rclpy, zero here).
     """
     tmp, _, _, _ = replays
-    pad = slice(16 + len(FRAME) + 1, 4 + ((16 + len(FRAME) + 1 - 4 + 7) & ~7))
     types = {'/platform/orientation': QuaternionStamped, '/platform/error': QuaternionStamped,
-             '/platform/tilt': Vector3Stamped}
+             '/platform/tilt': Vector3Stamped, '/platform/imu': Imu}
     seen = 0
     for topic, _, log_time, data in BagReader(tmp / 'output').raw_messages(list(types)):
         msg = deserialize_message(data, types[topic])
+        frame = len(msg.header.frame_id)
+        pad = slice(16 + frame + 1, 4 + ((16 + frame + 1 - 4 + 7) & ~7))
         again = bytearray(serialize_message(msg))
         again[pad] = bytes(pad.stop - pad.start)
         assert bytes(again) == data
         assert log_time == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         seen += 1
-    assert seen > 3 * N // 2
+    assert seen > 4 * N // 2

@@ -1,22 +1,27 @@
 """
-The replay equals the live node.
+The replay equals the live node, and both equal simulate().
 
 The same bag's velocity samples published to ``gyro_platform_node`` give the same outputs as
-``gyro-platform replay``: the same bytes, message by message.
+``gyro-platform replay``: the same bytes, message by message; and the same numbers as
+:func:`gyro_platform.simulate` on the same samples.  The platform has random instrument errors
+(a white disturbance torque) beside a constant one: the same ``noise_seed`` and input give
+the same output bit for bit everywhere.
 """
 import os
 import zlib
 
 from conftest import node_matched, wait_for
 from geometry_msgs.msg import QuaternionStamped, TwistStamped, Vector3Stamped
+from gyro_platform import simulate
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import BagWriter
-from gyro_platform.config import load_params_file
+from gyro_platform.config import core_params, load_params_file
 from gyro_platform.replay import replay
 import numpy as np
 import pytest
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Imu
 
 N = 300
 PARAMS = """gyro_platform_node:
@@ -24,6 +29,9 @@ PARAMS = """gyro_platform_node:
     system: schuler_pendulum
     initial_latitude: 45.0
     initial_error: [2.0e-4, -1.0e-4, 5.0e-5]
+    disturbance_torque: [1.0e-4, -2.0e-4, 0.0]
+    torque_noise_density: 3.0e-2
+    noise_seed: 7
     frame_id: enu
 """
 
@@ -57,7 +65,7 @@ def test_replay_equals_live_node(tmp_path, ros, launch):
 
     outputs = {name: ros.collect(cls, name, raw=True) for name, cls in (
         ('/platform/orientation', QuaternionStamped), ('/platform/error', QuaternionStamped),
-        ('/platform/tilt', Vector3Stamped))}
+        ('/platform/tilt', Vector3Stamped), ('/platform/imu', Imu))}
     pub = ros.publisher(TwistStamped, '/base/velocity', qos_profile_sensor_data)
     node = launch('gyro_platform_node', '--ros-args', '--params-file', str(params))
     wait_for(lambda: node_matched(ros, [pub], [o.subscription for o in outputs.values()]),
@@ -94,3 +102,12 @@ def test_replay_equals_live_node(tmp_path, ros, launch):
         assert log_time == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
     # and it is not trivially zero: the platform did move
     assert max(abs(m.vector.x) + abs(m.vector.y) for m in tilt) > 1e-5
+    # simulate() on the same samples: the same bits (t = stamps from the first, as the gate)
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs])
+    vel = np.array([[m.twist.linear.x, m.twist.linear.y, m.twist.linear.z] for m in msgs])
+    result = simulate(core_params(load_params_file(params)), (stamps - stamps[0]) / 1e9, vel)
+    got = np.array([[m.vector.x, m.vector.y, m.vector.z] for m in tilt])
+    assert np.array_equal(got, result.error_angles)
+    noiseless = simulate({**core_params(load_params_file(params)), 'torque_noise_density': 0.0},
+                         (stamps - stamps[0]) / 1e9, vel)
+    assert not np.allclose(got, noiseless.error_angles, rtol=0, atol=1e-9)   # the noise acts

@@ -15,7 +15,7 @@ caller may ask rclpy) or CORRUPT (too short, or lengths that point past the end)
 from __future__ import annotations
 
 from gyro_platform.core.kernel.jit import jit, jit_inline
-from gyro_platform.core.kernel.layout import O_ANG, O_ERR, O_ORI
+from gyro_platform.core.kernel.layout import O_ANG, O_ERR, O_F, O_ORI, O_W
 import numpy as np
 
 DECODED, FOREIGN, CORRUPT = 0, 1, 2
@@ -23,8 +23,10 @@ DECODED, FOREIGN, CORRUPT = 0, 1, 2
 # Vector3 of a Vector3Stamped, or (latitude, longitude, status) of a NavSatFix; the whole
 # message must be there
 STAMPED_VECTOR, NAVSATFIX, VECTOR3_STAMPED = 1, 2, 3
-# the platform messages of a state (topics of gyro_platform.ros.topics.PLATFORM_TOPICS)
-ORIENTATION, ERROR, TILT = 0, 1, 2
+# the messages of a state: those of gyro_platform.topics.PLATFORM_TOPICS, then the TF
+# (tf2_msgs/msg/TFMessage, bags only)
+ORIENTATION, ERROR, TILT, IMU, TF = 0, 1, 2, 3, 4
+IMU_VALUES = 4 + 9 + 3 + 9 + 3 + 9      # sensor_msgs/Imu after its Header: all float64
 NS_PER_S = 1_000_000_000
 
 
@@ -146,25 +148,54 @@ def stamped_size(frame_len: int, values: int) -> int:
     return align(16 + frame_len + 1, 8) + 8 * values
 
 
+def tf_size(parent_len: int, child_len: int) -> int:
+    """CDR bytes of a TFMessage of one TransformStamped (frame ids of these lengths)."""
+    return align(align(20 + parent_len + 1, 4) + 4 + child_len + 1, 8) + 8 * 7
+
+
+def message_size(which: int, frame_len: int, child_len: int) -> int:
+    """CDR bytes of message ``which`` of a state."""
+    if which == TF:
+        return tf_size(frame_len, child_len)
+    if which == IMU:
+        return stamped_size(child_len, IMU_VALUES)
+    return stamped_size(frame_len, 3 if which == TILT else 4)
+
+
 @jit_inline
-def put_stamped(out, o, ns, frame, values, count, tmp8, tmpf):
-    """Write a *Stamped message (header: stamp ns, frame) with ``count`` float64 values."""
-    d = o
-    out[o], out[o + 1], out[o + 2], out[o + 3] = 0, 1, 0, 0
-    sec = ns // NS_PER_S                # floor: nanosec in [0, 1e9) for negative stamps too
-    put_u32(out, o + 4, sec & 0xFFFFFFFF)
-    put_u32(out, o + 8, ns - sec * NS_PER_S)
-    put_u32(out, o + 12, frame.shape[0] + 1)
-    o += 16
-    for j in range(frame.shape[0]):
-        out[o + j] = frame[j]
-    o += frame.shape[0]
+def put_string(out, o, text):
+    """Write a CDR string (uint32 length with the NUL, the chars, NUL) at o; the end."""
+    put_u32(out, o, text.shape[0] + 1)
+    o += 4
+    for j in range(text.shape[0]):
+        out[o + j] = text[j]
+    o += text.shape[0]
     out[o] = 0
-    o += 1
-    end = d + align(o - d, 8)
+    return o + 1
+
+
+@jit_inline
+def pad(out, d, o, size):
+    """Zero the padding from o to the next multiple of ``size`` (payload at d); the end."""
+    end = d + align(o - d, size)
     while o < end:
         out[o] = 0
         o += 1
+    return o
+
+
+@jit_inline
+def put_header(out, o, ns, frame):
+    """Write a std_msgs/Header (stamp ns, frame_id) at o; the end (unaligned)."""
+    sec = ns // NS_PER_S                # floor: nanosec in [0, 1e9) for negative stamps too
+    put_u32(out, o, sec & 0xFFFFFFFF)
+    put_u32(out, o + 4, ns - sec * NS_PER_S)
+    return put_string(out, o + 8, frame)
+
+
+@jit_inline
+def put_values(out, o, values, count, tmp8, tmpf):
+    """Write ``count`` float64 values at o; the end."""
     for j in range(count):
         put_f64(out, o, values[j], tmp8, tmpf)
         o += 8
@@ -172,14 +203,73 @@ def put_stamped(out, o, ns, frame, values, count, tmp8, tmpf):
 
 
 @jit_inline
-def put_platform(out, o, ns, frame, row, which, values, tmp8, tmpf):
+def put_stamped(out, o, ns, frame, values, count, tmp8, tmpf):
+    """Write a *Stamped message (header: stamp ns, frame) with ``count`` float64 values."""
+    d = o
+    out[o], out[o + 1], out[o + 2], out[o + 3] = 0, 1, 0, 0
+    o = pad(out, d, put_header(out, o + 4, ns, frame), 8)
+    return put_values(out, o, values, count, tmp8, tmpf)
+
+
+@jit_inline
+def put_covariance(values, at, variance):
+    """Write a 3x3 covariance: the variance on the diagonal; -1 in element 0: not provided."""
+    for j in range(9):
+        values[at + j] = 0.0
+    if variance < 0.0:
+        values[at] = -1.0
+    else:
+        values[at], values[at + 4], values[at + 8] = variance, variance, variance
+
+
+@jit_inline
+def put_imu(out, o, ns, child, cov, row, values, tmp8, tmpf):
     """
-    Write platform message ``which`` of the state ``row`` (the simulator's output vector).
+    sensor_msgs/Imu (REP 145) of a state, in platform axes, frame ``child``.
+
+    orientation: the platform relative to ENU; angular_velocity: its absolute rate; linear
+    acceleration: the specific force at the pivot; the covariances' diagonals from cov.
+    """
+    values[0], values[1], values[2], values[3] = (row[O_ORI + 1], row[O_ORI + 2],
+                                                  row[O_ORI + 3], row[O_ORI])
+    put_covariance(values, 4, cov[0])
+    for j in range(3):
+        values[13 + j] = row[O_W + j]
+        values[25 + j] = row[O_F + j]
+    put_covariance(values, 16, cov[1])
+    put_covariance(values, 28, cov[2])
+    return put_stamped(out, o, ns, child, values, IMU_VALUES, tmp8, tmpf)
+
+
+@jit_inline
+def put_tf(out, o, ns, frame, child, row, values, tmp8, tmpf):
+    """tf2_msgs/TFMessage of one transform: ``frame`` -> ``child``, no translation."""
+    d = o
+    out[o], out[o + 1], out[o + 2], out[o + 3] = 0, 1, 0, 0
+    put_u32(out, o + 4, 1)                          # one TransformStamped
+    o = pad(out, d, put_header(out, o + 8, ns, frame), 4)
+    o = pad(out, d, put_string(out, o, child), 8)
+    values[0], values[1], values[2] = 0.0, 0.0, 0.0
+    values[3], values[4], values[5], values[6] = (row[O_ORI + 1], row[O_ORI + 2],
+                                                  row[O_ORI + 3], row[O_ORI])
+    return put_values(out, o, values, 7, tmp8, tmpf)
+
+
+@jit_inline
+def put_platform(out, o, ns, frame, child, cov, row, which, values, tmp8, tmpf):
+    """
+    Write message ``which`` of the state ``row`` (the simulator's output vector).
 
     ORIENTATION, ERROR: geometry_msgs/QuaternionStamped, (x, y, z, w) from the core's
     (w, x, y, z): the one place the component order changes.  TILT: Vector3Stamped of the
-    error angles.
+    error angles.  ``frame`` the frame id of these; IMU (frame ``child``, the platform) and
+    TF (``frame`` -> ``child``) as :func:`put_imu` and :func:`put_tf`; cov the Imu's three
+    covariance diagonals.  ``values``: scratch of IMU_VALUES floats.
     """
+    if which == IMU:
+        return put_imu(out, o, ns, child, cov, row, values, tmp8, tmpf)
+    if which == TF:
+        return put_tf(out, o, ns, frame, child, row, values, tmp8, tmpf)
     if which == TILT:
         for j in range(3):
             values[j] = row[O_ANG + j]
@@ -191,26 +281,34 @@ def put_platform(out, o, ns, frame, row, which, values, tmp8, tmpf):
 
 
 @jit
-def encode_platform(frame, ns, row, which, out):
-    """Write platform message ``which`` of one state into ``out``; returns its length."""
+def encode_platform(frame, child, cov, ns, row, which, out):
+    """Write message ``which`` of one state into ``out``; returns its length."""
     tmp8 = np.empty(8, dtype=np.uint8)
-    values = np.empty(4)
-    return put_platform(out, 0, ns, frame, row, which, values, tmp8, tmp8.view(np.float64))
+    values = np.empty(IMU_VALUES)
+    return put_platform(out, 0, ns, frame, child, cov, row, which, values, tmp8,
+                        tmp8.view(np.float64))
 
 
 class PlatformEncoder:
     """
-    The platform messages of a state as CDR bytes, for one frame_id (the node's path).
+    The messages of a state as CDR bytes (the node's path; the replay builds the same bytes).
 
+    ``frame_id``: the frame of the Stamped outputs and TF's parent (ENU); ``platform_frame_id``
+    the Imu's frame and TF's child; ``covariances``: the Imu's orientation, angular velocity
+    and linear acceleration covariance diagonals (rad², (rad/s)², (m/s²)²; -1: not provided).
     ``encode(which, ns, row)`` returns the bytes of message ``which`` (ORIENTATION, ERROR,
-    TILT) of the state ``row`` stamped ``ns``.
+    TILT, IMU, TF) of the state ``row`` stamped ``ns``.
     """
 
-    def __init__(self, frame_id: str):
+    def __init__(self, frame_id: str, platform_frame_id: str = 'platform',
+                 covariances=(0.0, 0.0, 0.0)):
         self.frame = np.frombuffer(frame_id.encode(), dtype=np.uint8)
-        self._buf = np.empty(stamped_size(len(self.frame), 4), dtype=np.uint8)
+        self.child = np.frombuffer(platform_frame_id.encode(), dtype=np.uint8)
+        self.cov = np.array(covariances, dtype=np.float64)
+        size = max(message_size(w, len(self.frame), len(self.child)) for w in range(TF + 1))
+        self._buf = np.empty(size, dtype=np.uint8)
 
     def encode(self, which: int, ns: int, row: np.ndarray) -> bytes:
-        """Return the CDR bytes of one platform message."""
-        n = encode_platform(self.frame, ns, row, which, self._buf)
+        """Return the CDR bytes of one message."""
+        n = encode_platform(self.frame, self.child, self.cov, ns, row, which, self._buf)
         return self._buf[:n].tobytes()

@@ -17,8 +17,9 @@ from __future__ import annotations
 
 from typing import Callable
 
-from gyro_platform.bag.cdr import (CORRUPT, decode_at, DECODED, FOREIGN, NAVSATFIX,
-                                   put_platform, put_u32, put_u64, STAMPED_VECTOR, u16, u64)
+from gyro_platform.bag.cdr import (CORRUPT, decode_at, DECODED, FOREIGN, IMU_VALUES,
+                                   NAVSATFIX, put_platform, put_u32, put_u64, STAMPED_VECTOR,
+                                   u16, u64)
 from gyro_platform.bag.data_section import (MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA,
                                             parse_channel, parse_schema, Records)
 from gyro_platform.bag.errors import BagReadError
@@ -204,18 +205,20 @@ def _note(idx_chan, idx_log, idx_off, m, channel, log_time, offset):
 
 @jit
 def build_chunk(buf, off, length, ev_rec, ev_chan, ev_log, n_events, chan_out, st_event,
-                st_ns, st_out, n_states, out_channels, frame, out, idx_chan, idx_log, idx_off):
+                st_ns, st_out, n_states, out_channels, frame, child, cov, out, idx_chan,
+                idx_log, idx_off):
     """
     Build the output chunk's records in ``out``; return (bytes, message count).
 
     Event i (input record ev_rec[i]) is copied when chan_out[ev_chan[i]] >= 0 (its channel
-    in the output); then come the platform messages of the states with st_event == i on
-    out_channels[which] (-1: not written), log time = the stamp; states with st_event ==
-    n_events come last.  idx_* get each message's channel, log time and offset.
+    in the output); then come the messages of the states with st_event == i on
+    out_channels[which] (-1: not written; which as :func:`put_platform`, with its frame,
+    child and cov), log time = the stamp; states with st_event == n_events come last.  idx_*
+    get each message's channel, log time and offset.
     """
     tmp8 = np.empty(8, dtype=np.uint8)
     tmpf = tmp8.view(np.float64)
-    values = np.empty(4)
+    values = np.empty(IMU_VALUES)
     o = 0
     m = 0
     k = 0
@@ -239,7 +242,8 @@ def build_chunk(buf, off, length, ev_rec, ev_chan, ev_log, n_events, chan_out, s
                     continue
                 m = _note(idx_chan, idx_log, idx_off, m, cid, ns, o)
                 start = put_message_head(out, o, cid, ns, 0)
-                end = put_platform(out, start, ns, frame, st_out[k], which, values, tmp8, tmpf)
+                end = put_platform(out, start, ns, frame, child, cov, st_out[k], which, values,
+                                   tmp8, tmpf)
                 put_u64(out, o + 1, 22 + end - start)
                 o = end
             k += 1

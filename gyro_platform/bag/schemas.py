@@ -78,9 +78,12 @@ def _dependencies(text: str, package: str) -> list[str]:
 
 
 @functools.lru_cache(maxsize=None)
-def full_definition(msg_type: str) -> str:
+def full_definition(msg_type: str, root_text: str | None = None) -> str:
     """
     Return the complete ``ros2msg`` definition of ``msg_type`` as rosbag2 writes it.
+
+    ``root_text``: the type's own ``.msg`` text when it is not installed here (its
+    dependencies must be), e.g. tf2_msgs/msg/TFMessage.
 
     Raises
     ------
@@ -93,7 +96,8 @@ def full_definition(msg_type: str) -> str:
     def expand(type_name: str, depth: int) -> str:
         if depth <= 0:
             raise SchemaError(f"definition of '{msg_type}' nests too deeply")
-        text = _msg_text(type_name)
+        text = root_text if type_name == msg_type and root_text is not None else \
+            _msg_text(type_name)
         out = [text]
         for dep in _dependencies(text, split_type(type_name)[0]):
             if dep not in seen:

@@ -10,7 +10,8 @@ def add_parser(subparsers) -> None:
         'replay', help='simulate the platform over a recorded base motion',
         description='Read base motion from a bag, run the simulator through the same input '
                     'gate as the live node, and write an output bag with the input topics '
-                    'plus /platform/orientation, /platform/error and /platform/tilt.')
+                    'plus /platform/orientation, /platform/error, /platform/tilt, '
+                    '/platform/imu and /tf.')
     p.add_argument('input', metavar='INPUT', help='input bag folder or .mcap file')
     p.add_argument('-o', '--output', required=True, metavar='OUTPUT',
                    help='output bag folder to create (must not exist)')
@@ -22,6 +23,9 @@ def add_parser(subparsers) -> None:
                    help='AccelStamped input topic (default: %(default)s)')
     p.add_argument('--fix-topic', default='/base/fix',
                    help='NavSatFix input topic (default: %(default)s)')
+    p.add_argument('--no-tf', action='store_true',
+                   help='do not write /tf (tf2_msgs/msg/TFMessage, frame_id -> '
+                        'platform_frame_id)')
     p.add_argument('-q', '--quiet', action='store_true',
                    help='no progress bar and no summary')
     p.set_defaults(func=run)
@@ -34,7 +38,7 @@ def run(args) -> int:
     summary = replay(args.input, args.output, params,
                      velocity_topic=args.velocity_topic,
                      acceleration_topic=args.acceleration_topic,
-                     fix_topic=args.fix_topic, progress=not args.quiet)
+                     fix_topic=args.fix_topic, tf=not args.no_tf, progress=not args.quiet)
     if not args.quiet:
         print(summary.text())
     return 0

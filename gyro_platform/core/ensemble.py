@@ -15,8 +15,8 @@ from gyro_platform.core.errors import kernel_error
 from gyro_platform.core.kernel import batch
 from gyro_platform.core.kernel.layout import (C_FORM, C_IDEAL, C_NEED_DARBOUX, C_SPIN_LAW,
                                               C_TRIHEDRON, C_TWO_H, KIN_SIZE, make_config,
-                                              new_memory, STAGES)
-from gyro_platform.core.parameters import ParameterError, validate_params
+                                              new_memory, NOISE_SIZE, STAGES)
+from gyro_platform.core.parameters import CORE_BY_NAME, ParameterError, validate_params
 from gyro_platform.core.simulator import sample_arrays
 from gyro_platform.core.systems import build_system
 import numpy as np
@@ -81,7 +81,8 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
         Per-member error rate (rad/s, ideal axes).
     overrides : dict of str to (M,) array_like, optional
         Per-member values of numeric parameters, e.g. ``{'equatorial_inertia': ...}`` for a
-        sweep of the tuning ratio I1/(lm R).
+        sweep of the tuning ratio I1/(lm R); (M, 3) for vector parameters such as
+        ``disturbance_torque``.
     keep : {'summary', 'tilt', 'all'}
         What per-sample outputs to keep: none (memory O(M)), the tilt (M, N), or everything.
     member_index : (M,) array_like of int, optional
@@ -142,7 +143,14 @@ def _member_parameters(params, initial_error, initial_error_rate, overrides) -> 
     for name, value in (overrides or {}).items():
         if name in ('initial_error', 'initial_error_rate'):
             raise ValueError(f'give {name} as its own (M, 3) argument, not in overrides')
-        columns[name] = np.asarray(value).reshape(-1)
+        spec = CORE_BY_NAME.get(name)
+        if spec is not None and spec.kind == 'vector3':      # e.g. disturbance_torque
+            arr = np.asarray(value, dtype=float)
+            if arr.ndim != 2 or arr.shape[1] != 3:
+                raise ValueError(f'override {name} must be (M, 3), got {arr.shape}')
+            columns[name] = arr
+        else:
+            columns[name] = np.asarray(value).reshape(-1)
     for name, value in (('initial_error', initial_error),
                         ('initial_error_rate', initial_error_rate)):
         if value is not None:
@@ -177,7 +185,7 @@ def _validated(p: dict, member: int) -> dict:
 def _config(p: dict, member: int) -> np.ndarray:
     """Return the configuration vector of one member's parameters."""
     try:
-        return make_config(build_system(p), p)
+        return make_config(build_system(p), p, member)
     except ParameterError as err:
         raise ParameterError(err.name, f'member {member}: {err}') from None
 
@@ -200,6 +208,7 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, names: np.ndarray, 
     padded = np.concatenate([cfg_g, np.repeat(cfg_g[:1], chunks * chunk - m_count, 0)])
     cfg_t = np.ascontiguousarray(padded.reshape(chunks, chunk, -1).transpose(0, 2, 1))
     z = np.zeros((chunks, 8, chunk))
+    noise = np.zeros((chunks, NOISE_SIZE, chunk))
     status = np.zeros((chunks, chunk), dtype=np.int64)
     fail = np.zeros((chunks, chunk))
     best = np.zeros((chunks, 3, chunk))
@@ -229,8 +238,8 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, names: np.ndarray, 
                                  f'takes ({MAX_BLOCK_STEPS:,}): raise max_step')
             kin = np.zeros((int(val), STAGES, KIN_SIZE))
             continue
-        batch.members_block(padded, cfg_t, z, status, fail, kin, info, init_kin, done, count,
-                            keep_code, m_count, ori, err, tilt, ang, best, final)
+        batch.members_block(padded, cfg_t, z, noise, status, fail, kin, info, init_kin, done,
+                            count, keep_code, m_count, ori, err, tilt, ang, best, final)
         if track_outputs:
             res.latitude[done:done + count] = info[:count, batch.I_LAT]
             res.longitude[done:done + count] = info[:count, batch.I_LON]

@@ -47,8 +47,8 @@ import math
 
 from gyro_platform.core.errors import kernel_message
 from gyro_platform.core.kernel.jit import jit, jit_inline
-from gyro_platform.core.kernel.layout import (LATITUDE_LIMIT_DEG, M_COUNT, M_ERRVAL, make_config,
-                                              MEM_SIZE, new_memory, OK, OUT_SIZE)
+from gyro_platform.core.kernel.layout import (LATITUDE_LIMIT_DEG, M_COUNT, M_ERRVAL, M_SEEDED,
+                                              make_config, new_memory, OK, OUT_SIZE)
 from gyro_platform.core.kernel.step import checked_step, config_tuple
 from gyro_platform.core.parameters import GATE_PARAMETERS, validate_params
 from gyro_platform.core.simulator import PlatformState
@@ -109,8 +109,8 @@ def _release(cfg, mem, gi, gf, ns, ve, vn, vu, has_a, ae, an, au, reset, event, 
     """Give one sample to the simulator; its state goes to row k.  Returns the state count."""
     has_pos = gi[G_HAS_FIX] != 0
     gi[G_HAS_FIX] = 0
-    if reset:
-        for j in range(MEM_SIZE):
+    if reset:                   # the instrument errors' block stays: the noise stream goes on
+        for j in range(M_SEEDED):
             mem[j] = 0.0
     if mem[M_COUNT] == 0.0:  # the first sample after a (re)start: the time origin
         gi[G_ORIGIN_NS] = ns

@@ -45,7 +45,9 @@ class ParamSpec:
     One parameter: its type, default, allowed range or choices, unit and meaning.
 
     ``kind`` is one of ``'float'``, ``'int'``, ``'bool'``, ``'str'``, ``'frame'`` (a ROS
-    frame id: a non-empty string of printable characters without blanks), ``'vector3'``.
+    frame id: a non-empty string of printable characters without blanks), ``'vector3'``,
+    ``'variance'`` (a covariance diagonal: a finite float >= 0, or -1 for "not provided",
+    REP 145).
     ``low``/``high`` bound floats and ints (inclusive unless ``open_low``).  ``structural``
     parameters fix the model and are read-only in the node.
     """
@@ -73,6 +75,8 @@ class ParamSpec:
             return 'a string'
         if self.kind == 'frame':
             return 'a non-empty frame id of printable characters without blanks'
+        if self.kind == 'variance':
+            return '-1 (not provided) or a finite variance >= 0'
         lo = '-inf' if self.low is None else f'{self.low:g}'
         hi = 'inf' if self.high is None else f'{self.high:g}'
         left = '(' if (self.open_low or self.low is None) else '['
@@ -105,6 +109,14 @@ class ParamSpec:
             return vec
         if isinstance(value, bool):
             raise err
+        if self.kind == 'variance':
+            try:
+                num = float(value)
+            except (TypeError, ValueError):
+                raise err from None
+            if not (num == -1.0 or (0.0 <= num < math.inf)):
+                raise err
+            return num
         try:
             num = float(value) if self.kind == 'float' else int(value)
         except (TypeError, ValueError):
@@ -178,6 +190,35 @@ CORE_PARAMETERS: tuple[ParamSpec, ...] = (
        choices=SPIN_LAWS, structural=True),
 )
 
+# Instrument errors (docs/physics.md, "Instrument errors"): constant and random drifts and
+# disturbance torques; all zero is the ideal instrument.
+ERROR_PARAMETERS: tuple[ParamSpec, ...] = (
+    _P('disturbance_torque', 'vector3', (0.0, 0.0, 0.0), 'N*m',
+       'Constant moment L added to M in C(1.1), platform axes (friction, unbalance). Its z '
+       'part must be 0: the spin about z is prescribed. On ins_platform it is an accelerometer '
+       'bias of L/lm (m/s^2).', structural=True),
+    _P('drift_rate', 'vector3', (0.0, 0.0, 0.0), 'rad/s',
+       "Constant gyro drift: a rate added to the platform's absolute angular velocity that its "
+       'gyros do not sense, platform axes. ins_platform only.', structural=True),
+    _P('drift_noise_density', 'float', 0.0, 'rad/sqrt(s)',
+       'White gyro drift per axis: its spectral density N, the angle random walk (1 deg/sqrt(h) '
+       '= 2.909e-4 rad/sqrt(s)). ins_platform only.', low=0.0, high=1.0, structural=True),
+    _P('drift_bias_sigma', 'float', 0.0, 'rad/s',
+       'First-order Gauss-Markov gyro bias per axis: its stationary standard deviation '
+       '(starts drawn from it). ins_platform only.', low=0.0, high=1.0, structural=True),
+    _P('drift_bias_time', 'float', 3600.0, 's',
+       'Correlation time T of the Gauss-Markov bias: autocorrelation sigma^2 exp(-|tau|/T).',
+       low=0.0, high=1e9, open_low=True, structural=True),
+    _P('torque_noise_density', 'float', 0.0, 'N*m*sqrt(s)',
+       'White disturbance torque per axis (x, y): its spectral density S.', low=0.0,
+       high=1e9, structural=True),
+    _P('noise_seed', 'int', 0, '-',
+       'Seed of the random errors: the same seed and input give the same output bit for bit '
+       '(simulate(), the node, the replay); ensemble members draw streams of their own.',
+       low=0, high=2**53, structural=True),
+)
+ERROR_NAMES = tuple(spec.name for spec in ERROR_PARAMETERS)
+CORE_PARAMETERS = CORE_PARAMETERS + ERROR_PARAMETERS
 CORE_BY_NAME = {spec.name: spec for spec in CORE_PARAMETERS}
 
 # The input gate's limits (gyro_platform.core.gate): the node's and the replay's alike.

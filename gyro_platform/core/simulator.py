@@ -19,8 +19,8 @@ from dataclasses import dataclass
 from gyro_platform.core.errors import kernel_error
 from gyro_platform.core.kernel.batch import run_samples
 from gyro_platform.core.kernel.layout import (
-    M_ERRVAL, M_STARTED, M_Y, make_config, new_memory, O_ANG, O_ERR, O_H, O_LAT, O_LON, O_N,
-    O_NORM, O_ORI, O_T, O_TILT, OUT_SIZE, STATE_SIZE, Y_PSI,
+    M_ERRVAL, M_SEEDED, M_STARTED, M_Y, make_config, new_memory, O_ANG, O_ERR, O_F, O_H, O_LAT,
+    O_LON, O_N, O_NORM, O_ORI, O_T, O_TILT, O_W, OUT_SIZE, STATE_SIZE, Y_PSI,
 )
 from gyro_platform.core.kernel.step import sample_step
 from gyro_platform.core.parameters import validate_params
@@ -36,7 +36,9 @@ class PlatformState:
     ``stamp_ns`` is the input message's stamp (int64 ns) when the state came through the
     input gate, else None.  ``norm_error`` is the largest ||λ| - 1| seen before the
     renormalisation in the last interval; ``substeps`` and ``step`` (s) are the integration
-    steps used for it; ``latitude``, ``longitude`` in degrees.
+    steps used for it; ``latitude``, ``longitude`` in degrees.  ``angular_velocity`` (rad/s)
+    and ``specific_force`` (m/s²) are what gyros and accelerometers on the platform read, in
+    platform axes: its absolute angular velocity and the specific force at the pivot.
     """
 
     t: float
@@ -50,6 +52,8 @@ class PlatformState:
     substeps: int
     step: float
     stamp_ns: int | None = None
+    angular_velocity: np.ndarray | None = None
+    specific_force: np.ndarray | None = None
 
     @classmethod
     def from_row(cls, row: np.ndarray, t: float | None = None,
@@ -60,7 +64,9 @@ class PlatformState:
                    error=row[O_ERR:O_ERR + 4].copy(), tilt=float(row[O_TILT]),
                    error_angles=row[O_ANG:O_ANG + 3].copy(), latitude=float(row[O_LAT]),
                    longitude=float(row[O_LON]), norm_error=float(row[O_NORM]),
-                   substeps=int(row[O_N]), step=float(row[O_H]), stamp_ns=stamp_ns)
+                   substeps=int(row[O_N]), step=float(row[O_H]), stamp_ns=stamp_ns,
+                   angular_velocity=row[O_W:O_W + 3].copy(),
+                   specific_force=row[O_F:O_F + 3].copy())
 
 
 def _vector(value, size: int) -> tuple:
@@ -97,8 +103,13 @@ class Simulator:
         self._out = np.empty(OUT_SIZE)
 
     def reset(self) -> None:
-        """Forget the motion: the next :meth:`step` starts again from the initial conditions."""
-        self.memory[:] = 0.0
+        """
+        Forget the motion: the next :meth:`step` starts again from the initial conditions.
+
+        The instrument errors' random streams go on (a restart draws new noise, not the same
+        again), as in the node and the replay when their input gate restarts.
+        """
+        self.memory[:M_SEEDED] = 0.0
         self.sample_count = 0
 
     @property
@@ -186,7 +197,12 @@ def _shape_message(t, velocity, acceleration, position) -> str:
 
 @dataclass
 class SimulationResult:
-    """Outputs of :func:`simulate` at the N sample times (see the module docstring)."""
+    """
+    Outputs of :func:`simulate` at the N sample times (see the module docstring).
+
+    ``angular_velocity`` (N, 3) rad/s and ``specific_force`` (N, 3) m/s², platform axes: what
+    gyros and accelerometers on the platform read (see :class:`PlatformState`).
+    """
 
     t: np.ndarray
     orientation: np.ndarray
@@ -196,13 +212,16 @@ class SimulationResult:
     latitude: np.ndarray
     longitude: np.ndarray
     norm_error: np.ndarray
+    angular_velocity: np.ndarray | None = None
+    specific_force: np.ndarray | None = None
 
     @classmethod
     def from_rows(cls, t: np.ndarray, rows: np.ndarray) -> 'SimulationResult':
         """Make the result of kernel output vectors (N, OUT_SIZE) (views into ``rows``)."""
         return cls(t=t, orientation=rows[:, O_ORI:O_ORI + 4], error=rows[:, O_ERR:O_ERR + 4],
                    tilt=rows[:, O_TILT], error_angles=rows[:, O_ANG:O_ANG + 3],
-                   latitude=rows[:, O_LAT], longitude=rows[:, O_LON], norm_error=rows[:, O_NORM])
+                   latitude=rows[:, O_LAT], longitude=rows[:, O_LON], norm_error=rows[:, O_NORM],
+                   angular_velocity=rows[:, O_W:O_W + 3], specific_force=rows[:, O_F:O_F + 3])
 
 
 def sample_arrays(t, velocity_enu, acceleration_enu=None, position=None, *, columns=3):

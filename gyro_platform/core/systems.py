@@ -74,6 +74,9 @@ def _triangle(i1: float, i3: float) -> None:
             f'2*I1 = {2.0 * i1!r} (allowed: 0 < polar_inertia <= 2*equatorial_inertia)')
 
 
+DRIFTS = ('drift_rate', 'drift_noise_density', 'drift_bias_sigma')
+
+
 def build_system(p: dict) -> SystemModel:
     """
     Make the :class:`SystemModel` for validated parameters ``p`` (see ``validate_params``).
@@ -81,9 +84,27 @@ def build_system(p: dict) -> SystemModel:
     Raises
     ------
     ParameterError
-        When the parameters do not describe a physical body of that system.
+        When the parameters do not describe a physical body of that system, or give it an
+        instrument error it cannot have (a gyro drift on a system without gyros that hold
+        it, a disturbance torque about the prescribed spin axis z).
 
     """
+    model = _model(p)
+    if p['disturbance_torque'][2] != 0.0:
+        raise ParameterError('disturbance_torque', f"got z = {p['disturbance_torque'][2]!r}; "
+                             'allowed: 0, since the spin about z is prescribed (a spin motor '
+                             'holds r), so a moment about z has no effect')
+    if model.name != 'ins_platform':
+        for name in DRIFTS:
+            if any(p[name]) if name == 'drift_rate' else p[name]:
+                raise ParameterError(name, f'got {p[name]!r}; allowed: 0 for {model.name}: '
+                                     'gyro drift turns a gyro-stabilised platform '
+                                     '(ins_platform); on this system put the moment that '
+                                     'makes a gyro drift into disturbance_torque')
+    return model
+
+
+def _model(p: dict) -> SystemModel:
     system = p['system']
     lm = p['pendulosity']
     R = p['earth_radius']

@@ -13,13 +13,16 @@ Subscriptions (relative names, sensor-data QoS: best effort, volatile, depth ``i
 Publications (reliable, depth 10), one of each per accepted velocity sample, carrying that
 sample's own stamp
     ``platform/orientation`` and ``platform/error`` QuaternionStamped, ``platform/tilt``
-    Vector3Stamped (built only while someone subscribes or the node records); and
-    ``/diagnostics`` DiagnosticArray every ``diagnostics_period`` s of steady (wall) time, so
-    it keeps ticking under ``use_sim_time`` when /clock stops.
+    Vector3Stamped (all in ``frame_id``), ``platform/imu`` sensor_msgs/Imu (REP 145, in
+    ``platform_frame_id``: what gyros and accelerometers on the platform read), each built
+    only while someone subscribes or the node records; and ``/diagnostics`` DiagnosticArray
+    every ``diagnostics_period`` s of steady (wall) time, so it keeps ticking under
+    ``use_sim_time`` when /clock stops.
 Recording (``record: true``)
     every input message as received and every output, log time = the node clock (sim time
-    under ``use_sim_time``); flushed every second; a recording failure is an ERROR in
-    /diagnostics but never stops the simulation.
+    under ``use_sim_time``), and with ``record_tf`` a ``/tf`` TFMessage per sample (which the
+    node cannot publish: no tf2_msgs type support on these registries); flushed every
+    second; a recording failure is an ERROR in /diagnostics but never stops the simulation.
 """
 from __future__ import annotations
 
@@ -29,10 +32,13 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped
 from gyro_platform.bag.cdr import (decode, DECODED, FOREIGN, NAVSATFIX, PlatformEncoder,
-                                   STAMPED_VECTOR)
-from gyro_platform.config import core_params, gate_values, NODE_BY_NAME, NODE_NAME
+                                   STAMPED_VECTOR, TF)
+from gyro_platform.bag.schemas import full_definition
+from gyro_platform.config import (core_params, gate_values, imu_covariances, NODE_BY_NAME,
+                                  NODE_NAME)
 from gyro_platform.core.gate import ACCELERATION, FIX, Gate, VELOCITY
-from gyro_platform.core.kernel.layout import O_H, O_N, O_NORM, OUT_SIZE
+from gyro_platform.core.instrument_errors import Applied, applied, mean_applied
+from gyro_platform.core.kernel.layout import C_ERRORS, O_H, O_N, O_NORM, OUT_SIZE
 from gyro_platform.core.parameters import ParameterError
 from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
 from gyro_platform.ros.messages import stamp_to_nanoseconds
@@ -41,8 +47,8 @@ from gyro_platform.ros.process import run_process, spin
 from gyro_platform.ros.recording import NodeRecording
 from gyro_platform.topics import (ACCELERATION_TOPIC, ACCELERATION_TYPE, DIAGNOSTICS_TOPIC,
                                   DIAGNOSTICS_TYPE, FIX_TOPIC, FIX_TYPE, OUTPUT_QOS,
-                                  PLATFORM_TOPICS, PLATFORM_TYPES, VELOCITY_TOPIC,
-                                  VELOCITY_TYPE)
+                                  PLATFORM_TOPICS, PLATFORM_TYPES, TF_MSG_TEXT, TF_TOPIC,
+                                  TF_TYPE, VELOCITY_TOPIC, VELOCITY_TYPE)
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -51,7 +57,7 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import NavSatFix
+from sensor_msgs.msg import Imu, NavSatFix
 
 OUTPUT_QOS_PROFILE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=OUTPUT_QOS['depth'],
                                 reliability=ReliabilityPolicy.RELIABLE,
@@ -59,7 +65,7 @@ OUTPUT_QOS_PROFILE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=OUTPUT_QO
 FLUSH_PERIOD_S = 1.0
 LOG_THROTTLE_S = 2.0
 _MESSAGE_CLASSES = {VELOCITY: TwistStamped, ACCELERATION: AccelStamped, FIX: NavSatFix}
-_PLATFORM_CLASSES = (QuaternionStamped, QuaternionStamped, Vector3Stamped)
+_PLATFORM_CLASSES = (QuaternionStamped, QuaternionStamped, Vector3Stamped, Imu)
 
 
 def input_qos(depth: int) -> QoSProfile:
@@ -95,7 +101,9 @@ class GyroPlatformNode(Node):
         self.gate = Gate(core_params(self.values), gate_values(self.values))
         _warm_up(core_params(self.values), gate_values(self.values))
         self.frame_id = self.values['frame_id']
-        self.encoder = PlatformEncoder(self.frame_id)
+        self.platform_frame_id = self.values['platform_frame_id']
+        self.encoder = self._encoder()
+        self.record_tf = self.values['record_tf']
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         # Subscriber counts kept by the matched events: no middleware call per message.
@@ -131,7 +139,8 @@ class GyroPlatformNode(Node):
         self._resets_seen = 0
         self._gaps_seen = 0
         self._diag_prev = {'received': 0, 'counters': self.gate.counters,
-                           'step_errors': 0, 'time': time.monotonic()}
+                           'step_errors': 0, 'time': time.monotonic(),
+                           'applied': applied(self.gate.memory)}
 
         self.recording = self._open_recording(in_qos) if self.values['record'] else None
         # Timers on the steady clock tick under use_sim_time too.  Both executors fire them on
@@ -155,6 +164,9 @@ class GyroPlatformNode(Node):
               for pub, msg_type in zip(self.platform_publishers, PLATFORM_TYPES)),
             (self.pub_diagnostics.topic_name, DIAGNOSTICS_TYPE, OUTPUT_QOS_PROFILE),
         ]
+        if self.record_tf:
+            topics.append((TF_TOPIC, TF_TYPE, OUTPUT_QOS_PROFILE,
+                           full_definition(TF_TYPE, TF_MSG_TEXT)))
         recording = NodeRecording(self.values['bag_path'], topics)
         self._recording_failure_told = recording.error is not None
         if recording.error:
@@ -168,17 +180,22 @@ class GyroPlatformNode(Node):
             self._readers[which] = info.current_count
         return matched
 
+    def _encoder(self) -> PlatformEncoder:
+        return PlatformEncoder(self.frame_id, self.platform_frame_id,
+                               imu_covariances(self.values))
+
     def _on_set_parameters(self, params) -> SetParametersResult:
+        frames = ('frame_id', 'platform_frame_id')
         for p in params:
-            if p.name == 'frame_id':
+            if p.name in frames:
                 try:
-                    NODE_BY_NAME['frame_id'].check(p.value)
+                    NODE_BY_NAME[p.name].check(p.value)
                 except ParameterError as err:
                     return SetParametersResult(successful=False, reason=str(err))
         for p in params:
-            if p.name == 'frame_id':
-                self.frame_id = p.value
-                self.encoder = PlatformEncoder(p.value)
+            if p.name in frames:
+                setattr(self, p.name, p.value)
+                self.encoder = self._encoder()
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
@@ -233,6 +250,8 @@ class GyroPlatformNode(Node):
                 pub.publish(data)
                 if recording:
                     self._record(self._platform_names[which], data)
+        if recording and self.record_tf:
+            self._record(TF_TOPIC, self.encoder.encode(TF, ns, row))
         self.published += 1
         self.last_row, self.last_stamp_ns = row.copy(), ns
 
@@ -282,8 +301,12 @@ class GyroPlatformNode(Node):
                    'velocity_publishers': self.sub_velocity.get_publisher_count(),
                    'acceleration_publishers': self.sub_acceleration.get_publisher_count(),
                    'fix_publishers': self.sub_fix.get_publisher_count()})
+        now_applied = applied(self.gate.memory)
+        if self.gate.config[C_ERRORS]:
+            snap.extra.update(_ground_truth(now_applied, prev['applied']))
         self._diag_prev = {'received': self.received, 'counters': counters,
-                           'step_errors': self.step_errors, 'time': now}
+                           'step_errors': self.step_errors, 'time': now,
+                           'applied': now_applied}
         return snap
 
     def _publish_diagnostics(self) -> None:
@@ -314,7 +337,8 @@ def _warm_up(params: dict, limits: dict) -> None:
     for k in range(3):  # moving east at 1 m/s: every trihedron is defined
         gate.push(VELOCITY, k * 10_000_000, 1.0, 0.0, 0.0)
     decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR)
-    PlatformEncoder('enu').encode(0, 0, np.zeros(OUT_SIZE))
+    for which in range(TF + 1):
+        PlatformEncoder('enu').encode(which, 0, np.zeros(OUT_SIZE))
 
 
 def parse_args(args: list[str]) -> argparse.Namespace:
@@ -337,6 +361,23 @@ def _body(args: list[str]) -> int:
         node.close()
         node.destroy_node()
     return 0
+
+
+def _ground_truth(now: Applied, before: Applied) -> dict:
+    """
+    Return the instrument errors the simulator applied, as diagnostics keys.
+
+    Their means since the last period, the drift in rad/s and the torque in N·m (platform
+    axes), and the current bias.
+    """
+    means = mean_applied(now, before) or (None, None)
+    keys = {}
+    for name, axes, values in (('applied_drift_rate', 'xyz', means[0]),
+                               ('applied_torque', 'xy', means[1]),
+                               ('drift_bias', 'xyz', now.drift_bias)):
+        for j, axis in enumerate(axes):
+            keys[f'{name}_{axis}'] = None if values is None else float(values[j])
+    return keys
 
 
 def main(argv=None) -> int:

@@ -31,6 +31,7 @@ _ROS_TYPE = {
     'str': ParameterType.PARAMETER_STRING,
     'frame': ParameterType.PARAMETER_STRING,
     'vector3': ParameterType.PARAMETER_DOUBLE_ARRAY,
+    'variance': ParameterType.PARAMETER_DOUBLE,
 }
 _BIG = sys.float_info.max
 

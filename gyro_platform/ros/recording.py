@@ -37,9 +37,10 @@ class NodeRecording:
     ----------
     bag_path : str
         Bag folder to create ('' = :func:`default_bag_path`).
-    topics : list of (topic, type, qos)
+    topics : list of (topic, type, qos) or (topic, type, qos, definition)
         Resolved topic name, e.g. ``/base/velocity``; type such as
-        ``geometry_msgs/msg/TwistStamped``; the rclpy QoSProfile offered/used on it.
+        ``geometry_msgs/msg/TwistStamped``; the rclpy QoSProfile offered/used on it; the
+        ros2msg definition of a type not installed here (``/tf``).
 
     """
 
@@ -50,8 +51,8 @@ class NodeRecording:
         self._lock = threading.Lock()  # write/flush/close may come from a ticker thread
         try:
             self.writer = BagWriter(self.path, flush_period_s=1.0)
-            for topic, msg_type, qos in topics:
-                self.writer.add_topic(topic, msg_type, qos)
+            for topic, msg_type, qos, *definition in topics:
+                self.writer.add_topic(topic, msg_type, qos, *definition)
         except (OSError, ImportError, ValueError) as err:
             self.open_error = f'cannot record into {self.path}: {err}'
 

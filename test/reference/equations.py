@@ -100,14 +100,15 @@ def first_order_rates(lam: np.ndarray, p: float, q: float, kin: Kinematics, a: f
 
 
 def gyrocompass_rates(lam: np.ndarray, lam4: float, kin: Kinematics, lm: float, R: float,
-                      g: float) -> tuple[np.ndarray, float, float, float]:
+                      g: float, torque=(0.0, 0.0)) -> tuple[np.ndarray, float, float, float]:
     """
     (λ', λ4', q, r) of the spatial gyrohorizoncompass, C(2.1)-(2.2) with C(1.6), C(1.7).
 
     λ4 = 2H cos ε (kg·m²/s); p ≡ 0, q = λ4/(lm R), r = -M_x/λ4, λ4' = M_y.  In the Darboux
-    trihedron this is C(2.5)-(2.7).
+    trihedron this is C(2.5)-(2.7).  ``torque``: the disturbance torque (L_x, L_y) added to M.
     """
     m_x, m_y = moments(lam, kin, lm, g)
+    m_x, m_y = m_x + torque[0], m_y + torque[1]
     q = lam4 / (lm * R)
     r = -m_x / lam4
     return quaternion_rate(lam, np.array([0.0, q, r]), kin), m_y, q, r

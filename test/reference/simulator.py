@@ -47,7 +47,8 @@ class Simulator:
         p = self.params
         self.earth = Earth(p['earth_radius'], p['gravity'], p['earth_rate'])
         self.system = build_system(p)
-        self.dynamics = make_dynamics(self.system, self.earth, p['reference_trihedron'], form)
+        self.dynamics = make_dynamics(self.system, self.earth, p['reference_trihedron'], form,
+                                      p['disturbance_torque'], p['drift_rate'])
         self.max_step = p['max_step']
         self.reset()
 
@@ -90,9 +91,9 @@ class Simulator:
         y[-2:] = lat, lon
         kin, _ = self.dynamics.kinematics(t, y, motion)
         err = self.params
-        lam, _ = self.dynamics.initial_attitude(y, kin, np.array(err['initial_error']),
-                                                np.array(err['initial_error_rate']))
-        y[:4] = lam
+        y0 = self.dynamics.initial_state(t, lat, lon, motion, np.array(err['initial_error']),
+                                         np.array(err['initial_error_rate']), check=False)
+        y[:] = y0
         state = self._state(t, y, motion, 0.0, 0, 0.0)
         # Record the sample only once it went through: a failure leaves the simulator fresh.
         self._lat, self._lon = lat, lon
@@ -139,11 +140,13 @@ class Simulator:
     def _state(self, t, y, motion, norm_error, n, h) -> PlatformState:
         kin, _ = self.dynamics.kinematics(t, y, motion)
         orientation, error = self.dynamics.outputs(y, kin)
+        omega, force = self.dynamics.sensed(y, kin)
         return PlatformState(
             t=t, orientation=orientation, error=error, tilt=quat.tilt_angle(orientation),
             error_angles=np.array(quat.swing_twist(error)),
             latitude=math.degrees(y[-2]), longitude=_wrap_deg(math.degrees(y[-1])),
-            norm_error=norm_error, substeps=n, step=h)
+            norm_error=norm_error, substeps=n, step=h, angular_velocity=omega,
+            specific_force=force)
 
 
 def simulate(params: dict | None, t, velocity_enu, acceleration_enu=None, position=None, *,
@@ -189,7 +192,9 @@ def _collect(states: list[PlatformState]) -> SimulationResult:
         error_angles=np.array([s.error_angles for s in states]).reshape(-1, 3),
         latitude=np.array([s.latitude for s in states]),
         longitude=np.array([s.longitude for s in states]),
-        norm_error=np.array([s.norm_error for s in states]))
+        norm_error=np.array([s.norm_error for s in states]),
+        angular_velocity=np.array([s.angular_velocity for s in states]).reshape(-1, 3),
+        specific_force=np.array([s.specific_force for s in states]).reshape(-1, 3))
 
 
 def _finite_vector(name: str, value) -> np.ndarray:

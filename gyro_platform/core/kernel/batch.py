@@ -16,11 +16,11 @@ import math
 from gyro_platform.core.kernel.jit import jit, jit_inline, jit_parallel, prange
 from gyro_platform.core.kernel.kinematics import attitude_kinematics, degrees_lat_lon
 from gyro_platform.core.kernel.layout import (
-    C_FORM, CFG_SIZE, GYROCOMPASS, KIN_SIZE, M_COUNT, M_ERRVAL, M_STARTED, M_T, OK, OUT_SIZE,
-    STAGES,
+    C_FORM, CFG_SIZE, GYROCOMPASS, KIN_SIZE, M_COUNT, M_ERRVAL, M_STARTED, M_T, NOISE_SIZE, OK,
+    OUT_SIZE, STAGES,
 )
 from gyro_platform.core.kernel.step import (
-    attitude_step, begin_sample, check_sample, checked_step, config_tuple, end_sample,
+    begin_sample, check_sample, checked_step, config_tuple, end_sample, error_step,
     first_attitude, initial_attitude_state, outputs, track_step,
 )
 import numpy as np
@@ -102,8 +102,8 @@ def reckon(cfg_vec, mem, t, vel, acc, has_acc, pos, has_pos, count, lat, lon):
                 if st != OK:
                     mem[M_ERRVAL] = val
                     return st, i
-            st, tail, _ = end_sample(cfg, mem, count_h, ae, an, hc, t[i] - t_prev, tail,
-                                     anchor, kin, fix, pos[ip, 0], pos[ip, 1])
+            st, tail, _, _ = end_sample(cfg, mem, count_h, ae, an, hc, t[i] - t_prev, tail,
+                                        anchor, kin, fix, pos[ip, 0], pos[ip, 1])
             if st != OK:
                 return st, i
         lat[i], lon[i] = degrees_lat_lon(tail[1], tail[2])
@@ -158,8 +158,8 @@ def track_block(cfg_vec, mem, t, vel, acc, has_acc, pos, has_pos, i0, count, kin
                 for g in range(STAGES):
                     for q in range(KIN_SIZE):
                         kin[steps + j, g, q] = kins[g][q]
-            st, tail, hal = end_sample(cfg, mem, count_h, ae, an, hc, t[i] - t_prev, tail,
-                                       anchor, k, fix, pos[ip, 0], pos[ip, 1])
+            st, tail, hal, _ = end_sample(cfg, mem, count_h, ae, an, hc, t[i] - t_prev, tail,
+                                          anchor, k, fix, pos[ip, 0], pos[ip, 1])
             if st != OK:
                 return st, mem[M_ERRVAL], s, steps
         info[s, I_N], info[s, I_H], info[s, I_K] = n, h, steps
@@ -198,7 +198,9 @@ def config_row(cfgs, m):
     return (cfgs[m, 0], cfgs[m, 1], cfgs[m, 2], cfgs[m, 3], cfgs[m, 4], cfgs[m, 5],
             cfgs[m, 6], cfgs[m, 7], cfgs[m, 8], cfgs[m, 9], cfgs[m, 10], cfgs[m, 11],
             cfgs[m, 12], cfgs[m, 13], cfgs[m, 14], cfgs[m, 15], cfgs[m, 16], cfgs[m, 17],
-            cfgs[m, 18], cfgs[m, 19], cfgs[m, 20], cfgs[m, 21], cfgs[m, 22])
+            cfgs[m, 18], cfgs[m, 19], cfgs[m, 20], cfgs[m, 21], cfgs[m, 22], cfgs[m, 23],
+            cfgs[m, 24], cfgs[m, 25], cfgs[m, 26], cfgs[m, 27], cfgs[m, 28], cfgs[m, 29],
+            cfgs[m, 30], cfgs[m, 31], cfgs[m, 32], cfgs[m, 33], cfgs[m, 34])
 
 
 @jit_inline
@@ -212,7 +214,10 @@ def member_config(cf, form, cfg_t, k):
     return (cf[0], cf[1], form, cf[3], cf[4], cfg_t[5, k], cfg_t[6, k], cfg_t[7, k],
             cfg_t[8, k], cfg_t[9, k], cfg_t[10, k], cfg_t[11, k], cfg_t[12, k], cfg_t[13, k],
             cfg_t[14, k], cfg_t[15, k], cfg_t[16, k], cfg_t[17, k], cfg_t[18, k],
-            cfg_t[19, k], cfg_t[20, k], cfg_t[21, k], cfg_t[22, k])
+            cfg_t[19, k], cfg_t[20, k], cfg_t[21, k], cfg_t[22, k], cfg_t[23, k],
+            cfg_t[24, k], cfg_t[25, k], cfg_t[26, k], cfg_t[27, k], cfg_t[28, k],
+            cfg_t[29, k], cfg_t[30, k], cfg_t[31, k], cfg_t[32, k], cfg_t[33, k],
+            cfg_t[34, k])
 
 
 @jit_inline
@@ -228,18 +233,36 @@ def set_member_state(z, k, y):
     z[4, k], z[5, k], z[6, k], z[7, k] = y[4], y[5], y[6], y[7]
 
 
+@jit_inline
+def member_noise(noise, k):
+    """Column k of a chunk's noise states (NOISE_SIZE, MEMBER_CHUNK) as a tuple."""
+    return (noise[0, k], noise[1, k], noise[2, k], noise[3, k], noise[4, k], noise[5, k],
+            noise[6, k])
+
+
+@jit_inline
+def set_member_noise(noise, k, ns):
+    """Column k of noise := the noise state ns."""
+    for q in range(NOISE_SIZE):
+        noise[q, k] = ns[q]
+
+
 @jit
-def advance_steps(cf, cfg_t, z, best, h, kins):
-    """One RK4 step (:func:`attitude_step`) of a chunk's members: the vectorised loop."""
+def advance_steps(cf, cfg_t, z, noise, best, h, kins):
+    """One RK4 step (:func:`error_step`) of a chunk's members: the vectorised loop."""
     if cf[C_FORM] == GYROCOMPASS:
         for k in range(MEMBER_CHUNK):
-            y, e = attitude_step(member_config(cf, 1.0, cfg_t, k), member_state(z, k), h, kins)
+            y, e, ns, _, _ = error_step(member_config(cf, 1.0, cfg_t, k), member_state(z, k),
+                                        member_noise(noise, k), h, kins, h > 0.0)
             set_member_state(z, k, y)
+            set_member_noise(noise, k, ns)
             best[2, k] = max(best[2, k], e)
     else:
         for k in range(MEMBER_CHUNK):
-            y, e = attitude_step(member_config(cf, 0.0, cfg_t, k), member_state(z, k), h, kins)
+            y, e, ns, _, _ = error_step(member_config(cf, 0.0, cfg_t, k), member_state(z, k),
+                                        member_noise(noise, k), h, kins, h < 0.0)
             set_member_state(z, k, y)
+            set_member_noise(noise, k, ns)
             best[2, k] = max(best[2, k], e)
 
 
@@ -255,8 +278,8 @@ def track_max_tilt(z, best, i):
 
 
 @jit
-def advance_chunk(c, cfgs, cfg_t, z, status, fail, kin, info, init_kin, o0, count, keep,
-                  m_count, ori, err, tilt, ang, best, final):
+def advance_chunk(c, cfgs, cfg_t, z, noise, status, fail, kin, info, init_kin, o0, count,
+                  keep, m_count, ori, err, tilt, ang, best, final):
     """
     Chunk c's members over a track block: the attitude RK4 steps on the shared kinematics.
 
@@ -277,15 +300,17 @@ def advance_chunk(c, cfgs, cfg_t, z, status, fail, kin, info, init_kin, o0, coun
         else:
             if i == 1:
                 for k in range(MEMBER_CHUNK):
-                    st, val, y = initial_attitude_state(config_row(cfgs, m0 + k),
-                                                        init_row(init_kin, 1))
+                    st, val, y, ns = initial_attitude_state(
+                        config_row(cfgs, m0 + k), init_row(init_kin, 1),
+                        member_noise(noise, k), i < 0)   # not seeded (a computed False)
                     status[k], fail[k] = st, val
                     set_member_state(z, k, y)
+                    set_member_noise(noise, k, ns)
             n = int(info[s, I_N])
             h = info[s, I_H]
             r = int(info[s, I_K])
             for j in range(n):
-                advance_steps(cf, cfg_t, z, best, h, kin_rows(kin, r + j))
+                advance_steps(cf, cfg_t, z, noise, best, h, kin_rows(kin, r + j))
         track_max_tilt(z, best, i)
         if keep == 2 or s == count - 1:
             for k in range(real):
@@ -310,19 +335,20 @@ def advance_chunk(c, cfgs, cfg_t, z, status, fail, kin, info, init_kin, o0, coun
 
 
 @jit_parallel
-def members_block(cfgs, cfg_t, z, status, fail, kin, info, init_kin, o0, count, keep, m_count,
-                  ori, err, tilt, ang, best, final):
+def members_block(cfgs, cfg_t, z, noise, status, fail, kin, info, init_kin, o0, count, keep,
+                  m_count, ori, err, tilt, ang, best, final):
     """
     Every member's attitude over ``count`` samples of a track block, from sample o0 on.
 
     Members are padded to whole chunks: cfgs (C * MEMBER_CHUNK, CFG_SIZE), cfg_t (C,
-    CFG_SIZE, MEMBER_CHUNK) its chunked transpose, z (C, 8, MEMBER_CHUNK), best (C, 3,
+    CFG_SIZE, MEMBER_CHUNK) its chunked transpose, z (C, 8, MEMBER_CHUNK), noise (C,
+    NOISE_SIZE, MEMBER_CHUNK) the members' noise states, best (C, 3,
     MEMBER_CHUNK), status, fail (C, MEMBER_CHUNK), final (C * MEMBER_CHUNK, 12); m_count
     members are real.  All share every code (trihedron, form, spin law, ideal frame).
     """
     for c in prange(z.shape[0]):
-        advance_chunk(c, cfgs, cfg_t[c], z[c], status[c], fail[c], kin, info, init_kin, o0,
-                      count, keep, m_count, ori, err, tilt, ang, best[c], final)
+        advance_chunk(c, cfgs, cfg_t[c], z[c], noise[c], status[c], fail[c], kin, info,
+                      init_kin, o0, count, keep, m_count, ori, err, tilt, ang, best[c], final)
 
 
-assert CFG_SIZE == 23  # config_row, member_config and config_tuple spell out every slot
+assert CFG_SIZE == 35  # config_row, member_config and config_tuple spell out every slot

@@ -10,6 +10,9 @@ The equations of motion in Rodrigues-Hamilton parameters, scalar-expanded.
 * The constraints C(3.12) |λ| = 1 (so λ·λ' = 0) and C(3.11), the spin r about z.
 * The gyrohorizoncompass C(2.1)-(2.2): p ≡ 0, q = λ4/(lm R), r = -M_x/λ4, λ4' = M_y, with the
   moments C(1.7) (M_y, -M_x) = lm (f_x, f_y), f = A (w1, w2, w3 + g) the specific force.
+
+The instrument errors (disturbance torques, drifts) enter through
+:mod:`gyro_platform.core.kernel.instrument_errors`.
 """
 from __future__ import annotations
 
@@ -70,10 +73,14 @@ def accel_second_order(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0, dp0, dq0, dr0
 
 
 @jit_inline
-def rates_gyrocompass(l0, l1, l2, l3, lam4, p0, q0, r0, w1, w2, w3, lm, R, g):
-    """(λ', λ4') of the gyrohorizoncompass C(2.1)-(2.2): p ≡ 0, q = λ4/(lm R), r = -M_x/λ4."""
+def rates_gyrocompass(l0, l1, l2, l3, lam4, p0, q0, r0, w1, w2, w3, lm, R, g, lx, ly):
+    """
+    (λ', λ4') of the gyrohorizoncompass C(2.1)-(2.2): p ≡ 0, q = λ4/(lm R), r = -M_x/λ4.
+
+    M = the moments of C(1.7) plus the disturbance torque (lx, ly), N·m.
+    """
     fx, fy, _ = rotate_to_instrument(l0, l1, l2, l3, w1, w2, w3 + g)
-    m_x = -lm * fy                                     # C(1.7)
+    m_x = -lm * fy + lx                                # C(1.7) + L
     q = lam4 / (lm * R)
     r = -m_x / lam4
     # C(1.6) λ' = ½(λ∘(0, 0, q, r) - (0, p0, q0, r0)∘λ)
@@ -81,4 +88,4 @@ def rates_gyrocompass(l0, l1, l2, l3, lam4, p0, q0, r0, w1, w2, w3, lm, R, g):
             0.5 * ((l2 * r - l3 * q) - (p0 * l0 - r0 * l2 + q0 * l3)),
             0.5 * ((l0 * q - l1 * r) - (q0 * l0 + r0 * l1 - p0 * l3)),
             0.5 * ((l0 * r + l1 * q) - (r0 * l0 - q0 * l1 + p0 * l2)),
-            lm * fx)
+            lm * fx + ly)

@@ -35,7 +35,11 @@ SECOND_ORDER, GYROCOMPASS = 0, 1
 (C_TRIHEDRON, C_NEED_DARBOUX, C_FORM, C_SPIN_LAW, C_IDEAL, C_A, C_LM_K, C_LM, C_RADIUS,
  C_GRAVITY, C_EARTH_RATE, C_INV_RADIUS, C_SPIN_RATE, C_TWO_H, C_MAX_STEP) = range(15)
 C_ERROR, C_ERROR_RATE, C_LAT0, C_LON0 = 15, 18, 21, 22      # 3, 3, 1, 1 slots
-CFG_SIZE = 23
+# instrument errors (kernel/instrument_errors.py): L/k (x, y), ε (3), N, S/k, σ, T, the seed,
+# the member's index, and whether any error source is on
+C_TORQUE, C_DRIFT, C_ARW, C_TORQUE_NOISE, C_BIAS_SIGMA, C_BIAS_TIME = 23, 25, 28, 29, 30, 31
+C_SEED, C_MEMBER, C_ERRORS = 32, 33, 34
+CFG_SIZE = 35
 
 # ---- memory vector of one simulator
 M_COUNT, M_T, M_V, M_ACCEL, M_HAS_ACCEL = 0, 1, 5, 13, 15   # velocity history: 4 t, 4 (ve, vn)
@@ -44,7 +48,11 @@ M_Y = 20                       # the integrated state, STATE_SIZE slots (Y_* off
 M_KIN_VALID, M_KIN = 31, 32    # kinematics at the last committed sample (KIN_FULL values)
 M_ANCHOR_VALID, M_ANCHOR = 48, 49   # sine/cosine anchor (ANCHOR_SIZE values)
 M_WORK_T, M_WORK_V = 57, 61    # scratch: the new history's times and velocities
-MEM_SIZE = 69
+# instrument errors: whether the generator is seeded, the noise state (4 words, the bias b),
+# and since the start ∫ε dt (rad, 3), ∫L dt (N·m·s, x and y) and the time integrated (s)
+M_SEEDED, M_NOISE, M_DRIFT_ANGLE, M_IMPULSE, M_ERROR_TIME = 69, 70, 77, 80, 82
+NOISE_SIZE = 7
+MEM_SIZE = 83
 HISTORY = 4                    # velocity samples kept for the derivative estimate
 KIN_FULL, ANCHOR_SIZE = 16, 8
 # ---- the state: [λ0..λ3, λ0'..λ3', ψ_free, φ, L]; the gyrohorizoncompass keeps λ4 at Y_RATE
@@ -53,7 +61,8 @@ Y_LAMBDA, Y_RATE, Y_PSI, Y_LAT, Y_LON, STATE_SIZE = 0, 4, 8, 9, 10, 11
 # ---- output vector of one sample
 O_T, O_ORI, O_ERR, O_TILT, O_ANG = 0, 1, 5, 9, 10
 O_LAT, O_LON, O_NORM, O_N, O_H = 13, 14, 15, 16, 17
-OUT_SIZE = 18
+O_W, O_F = 18, 21              # absolute angular velocity, specific force (platform axes)
+OUT_SIZE = 24
 
 # ---- kinematics at an RK4 stage: (p0, q0, r0, p0', q0', r0', w1, w2, w3, cos ψ_d, sin ψ_d,
 # r0_d, r0_d'); STAGES = the four stages and the step's end
@@ -77,8 +86,12 @@ MIN_SPEED2 = DARBOUX_MIN_SPEED ** 2
 MAX_INTERVAL_STEPS = 10_000_000  # bounded work: about 3 s of compiled RK4
 
 
-def make_config(system: SystemModel, params: dict) -> np.ndarray:
-    """Return the configuration vector of a system and its validated parameters."""
+def make_config(system: SystemModel, params: dict, member: int = 0) -> np.ndarray:
+    """
+    Return the configuration vector of a system and its validated parameters.
+
+    ``member`` is the index whose noise stream the simulator draws (0 unless in an ensemble).
+    """
     cfg = np.zeros(CFG_SIZE)
     cfg[C_TRIHEDRON] = FIXED if system.fixed_base else \
         TRIHEDRON_CODES[params['reference_trihedron']]
@@ -96,6 +109,16 @@ def make_config(system: SystemModel, params: dict) -> np.ndarray:
     cfg[C_ERROR_RATE:C_ERROR_RATE + 3] = params['initial_error_rate']
     cfg[C_LAT0] = math.radians(params['initial_latitude'])
     cfg[C_LON0] = math.radians(params['initial_longitude'])
+    torque = params['disturbance_torque']
+    cfg[C_TORQUE], cfg[C_TORQUE + 1] = torque[0] / system.k, torque[1] / system.k
+    cfg[C_DRIFT:C_DRIFT + 3] = params['drift_rate']
+    cfg[C_ARW] = params['drift_noise_density']
+    cfg[C_TORQUE_NOISE] = params['torque_noise_density'] / system.k
+    cfg[C_BIAS_SIGMA] = params['drift_bias_sigma']
+    cfg[C_BIAS_TIME] = params['drift_bias_time']
+    cfg[C_SEED] = params['noise_seed']
+    cfg[C_MEMBER] = member
+    cfg[C_ERRORS] = 1.0 if any(cfg[C_TORQUE:C_BIAS_SIGMA + 1]) else 0.0
     return cfg
 
 

@@ -17,6 +17,9 @@ import math
 
 from gyro_platform.core.kernel.equations import (accel_second_order, project_rate,
                                                  rates_gyrocompass)
+from gyro_platform.core.kernel.instrument_errors import (add_drift, draw_bias, drift_z,
+                                                         inertia, perturb, start_noise,
+                                                         torque_acceleration)
 from gyro_platform.core.kernel.jit import jit, jit_inline
 from gyro_platform.core.kernel.kinematics import (
     anchor_for, attitude_kinematics, commit_history, degrees_lat_lon, failed_kinematics,
@@ -24,11 +27,13 @@ from gyro_platform.core.kernel.kinematics import (
     kept_kinematics, kinematics, kinematics_at, sincos_near, spin,
 )
 from gyro_platform.core.kernel.layout import (
-    C_A, C_ERROR, C_ERROR_RATE, C_FORM, C_GRAVITY, C_IDEAL, C_LAT0, C_LM, C_LM_K, C_LON0,
-    C_MAX_STEP, C_RADIUS, C_TWO_H, ERR_ACCELERATION, ERR_ANGULAR_MOMENTUM, ERR_FIX, ERR_ORDER,
-    ERR_STEPS, ERR_TIME, ERR_VELOCITY, GYROCOMPASS, IDEAL_DARBOUX, LATITUDE_LIMIT_DEG,
-    M_ACCEL, M_COUNT, M_ERRVAL, M_HAS_ACCEL, M_KIN_VALID, M_LAT0, M_LON0, M_STARTED, M_T,
-    M_V, M_Y, MAX_INTERVAL_STEPS, O_H, O_LAT, O_LON, O_N, O_NORM, O_ORI, O_T, OK,
+    C_A, C_DRIFT, C_ERROR, C_ERROR_RATE, C_ERRORS, C_FORM, C_GRAVITY, C_IDEAL, C_LAT0, C_LM,
+    C_LM_K, C_LON0, C_MAX_STEP, C_RADIUS, C_TORQUE, C_TWO_H, ERR_ACCELERATION,
+    ERR_ANGULAR_MOMENTUM, ERR_FIX, ERR_ORDER, ERR_STEPS, ERR_TIME, ERR_VELOCITY, GYROCOMPASS,
+    IDEAL_DARBOUX, LATITUDE_LIMIT_DEG, M_ACCEL, M_COUNT, M_DRIFT_ANGLE, M_ERROR_TIME, M_ERRVAL,
+    M_HAS_ACCEL,
+    M_IMPULSE, M_KIN_VALID, M_LAT0, M_LON0, M_NOISE, M_SEEDED, M_STARTED, M_T, M_V, M_Y,
+    MAX_INTERVAL_STEPS, NOISE_SIZE, O_F, O_H, O_LAT, O_LON, O_N, O_NORM, O_ORI, O_T, O_W, OK,
     Y_LAT, Y_LON, Y_PSI,
 )
 from gyro_platform.core.kernel.quaternion import (from_rotation_vector, multiply,
@@ -49,7 +54,8 @@ def config_tuple(cfg):
     """Return the configuration vector as a tuple: by value, calls cost no refcounting."""
     return (cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5], cfg[6], cfg[7], cfg[8], cfg[9],
             cfg[10], cfg[11], cfg[12], cfg[13], cfg[14], cfg[15], cfg[16], cfg[17], cfg[18],
-            cfg[19], cfg[20], cfg[21], cfg[22])
+            cfg[19], cfg[20], cfg[21], cfg[22], cfg[23], cfg[24], cfg[25], cfg[26], cfg[27],
+            cfg[28], cfg[29], cfg[30], cfg[31], cfg[32], cfg[33], cfg[34])
 
 
 # =========================================================================== the track
@@ -97,15 +103,18 @@ def attitude_rates(cfg, z, k):
     z = (λ, Λ' or λ4), k = the attitude kinematics at the stage.
     """
     if cfg[C_FORM] == GYROCOMPASS:
+        kk = inertia(cfg)
         a0, a1, a2, a3, a4 = rates_gyrocompass(z[0], z[1], z[2], z[3], z[4], k[0], k[1], k[2],
                                                k[6], k[7], k[8], cfg[C_LM], cfg[C_RADIUS],
-                                               cfg[C_GRAVITY])
+                                               cfg[C_GRAVITY], cfg[C_TORQUE] * kk,
+                                               cfg[C_TORQUE + 1] * kk)
         return (a0, a1, a2, a3, a4, 0.0, 0.0, 0.0)
     r, dr = spin(cfg, k[11], k[12])
     a4, a5, a6, a7 = accel_second_order(z[0], z[1], z[2], z[3], z[4], z[5], z[6], z[7], k[0],
                                         k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8],
                                         cfg[C_A], cfg[C_LM_K], cfg[C_GRAVITY], r, dr)
-    return (z[4], z[5], z[6], z[7], a4, a5, a6, a7)
+    t0, t1, t2, t3 = torque_acceleration(cfg, z[0], z[1], z[2], z[3])     # L of C(1.1)
+    return (z[4], z[5], z[6], z[7], a4 + t0, a5 + t1, a6 + t2, a7 + t3)
 
 
 @jit_inline
@@ -116,12 +125,13 @@ def axpy8(z, f, k):
 
 
 @jit_inline
-def attitude_step(cfg, z, h, kins):
+def attitude_step(cfg, z, h, kins, ez):
     """
     One RK4 step of the attitude z (8-tuple) on the track's stage kinematics ``kins``.
 
-    Then λ is renormalised and (C(4.10)) λ' projected with the kinematics at the step's end.
-    Returns (z, ||λ| - 1| before the renormalisation).
+    Then λ is renormalised and (C(4.10)) λ' projected with the kinematics at the step's end,
+    onto C(3.11) with the spin law's r plus the drift ``ez`` about z.  Returns (z,
+    ||λ| - 1| before the renormalisation).
     """
     k1 = attitude_rates(cfg, z, kins[0])
     k2 = attitude_rates(cfg, axpy8(z, 0.5 * h, k1), kins[1])
@@ -143,8 +153,26 @@ def attitude_step(cfg, z, h, kins):
         return (l0, l1, l2, l3, y[4], y[5], y[6], y[7]), abs(norm - 1.0)
     k = kins[4]
     r, _ = spin(cfg, k[11], k[12])
-    d0, d1, d2, d3 = project_rate(l0, l1, l2, l3, y[4], y[5], y[6], y[7], k[0], k[1], k[2], r)
+    d0, d1, d2, d3 = project_rate(l0, l1, l2, l3, y[4], y[5], y[6], y[7], k[0], k[1], k[2],
+                                  r + ez)
     return (l0, l1, l2, l3, d0, d1, d2, d3), abs(norm - 1.0)
+
+
+@jit_inline
+def error_step(cfg, z, ns, h, kins, gyrocompass):
+    """
+    :func:`attitude_step` with the instrument errors: then their random parts at its end.
+
+    ns is the noise state (kernel/instrument_errors.py).  Returns (z, ||λ| - 1|, ns, drift
+    angle (3), torque impulse (2)) over the step.
+    """
+    z, err = attitude_step(cfg, z, h, kins, drift_z(cfg, ns))
+    if cfg[C_ERRORS] == 0.0:
+        return z, err, ns, (0.0, 0.0, 0.0), (0.0, 0.0)
+    k = kins[4]
+    r, _ = spin(cfg, k[11], k[12])
+    z, ns, angle, impulse = perturb(cfg, z, ns, h, r, k[0], k[1], k[2], gyrocompass)
+    return z, err, ns, angle, impulse
 
 
 # =========================================================================== initial state
@@ -169,35 +197,61 @@ def initial_attitude(cfg, ch, sh, chi, shi, r0, r0_d):
 
 
 @jit_inline
-def initial_attitude_state(cfg, k):
+def initial_attitude_state(cfg, k, ns, seeded):
     """
     Build the attitude at the first interval's start (ψ_free = 0) from the kinematics k.
 
     λ and the projected λ' (C(4.10)), or λ and λ4 = lm R q (the gyrohorizoncompass, which
-    needs 2H ≥ lm v: else ERR_ANGULAR_MOMENTUM).  Returns (status, value, z).
+    needs 2H ≥ lm v: else ERR_ANGULAR_MOMENTUM).  With instrument errors the platform turns
+    at the drift ε = ε_c + b(0) more; b(0) is drawn from the generator in ``ns`` when
+    ``seeded`` (a restart goes on with the stream), else from a newly seeded one.  Returns
+    (status, value, z, ns).
     """
     p0, q0, r0, r0_d, dr0_d = k[0], k[1], k[2], k[11], k[12]
     ch, sh, chi, shi = frame_half_angles(cfg, 1.0, 0.0, k[9], k[10])
     l0, l1, l2, l3, d0, d1, d2, d3 = initial_attitude(cfg, ch, sh, chi, shi, r0, r0_d)
+    if cfg[C_ERRORS] != 0.0:
+        if seeded:
+            ns = draw_bias(cfg, int(ns[0]), int(ns[1]), int(ns[2]), int(ns[3]))
+        else:
+            ns = start_noise(cfg)
     if cfg[C_FORM] == GYROCOMPASS:
         u2 = 2.0 * (l0 * d2 + l1 * d3 - l2 * d0 - l3 * d1)
         ay = rotate_to_instrument(l0, l1, l2, l3, p0, q0, r0)[1]
         lam4 = cfg[C_LM] * cfg[C_RADIUS] * (u2 + ay)
         two_h = cfg[C_TWO_H]
         if two_h != 0.0 and two_h < abs(lam4):
-            return ERR_ANGULAR_MOMENTUM, abs(lam4), (l0, l1, l2, l3, 0.0, 0.0, 0.0, 0.0)
-        return OK, 0.0, (l0, l1, l2, l3, lam4, 0.0, 0.0, 0.0)
+            return ERR_ANGULAR_MOMENTUM, abs(lam4), (l0, l1, l2, l3, 0.0, 0.0, 0.0, 0.0), ns
+        return OK, 0.0, (l0, l1, l2, l3, lam4, 0.0, 0.0, 0.0), ns
     r, _ = spin(cfg, r0_d, dr0_d)
-    d0, d1, d2, d3 = project_rate(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0, r)
-    return OK, 0.0, (l0, l1, l2, l3, d0, d1, d2, d3)
+    d0, d1, d2, d3 = add_drift(l0, l1, l2, l3, d0, d1, d2, d3, cfg[C_DRIFT] + ns[4],
+                               cfg[C_DRIFT + 1] + ns[5], 0.0)
+    d0, d1, d2, d3 = project_rate(l0, l1, l2, l3, d0, d1, d2, d3, p0, q0, r0,
+                                  r + drift_z(cfg, ns))
+    return OK, 0.0, (l0, l1, l2, l3, d0, d1, d2, d3), ns
 
 
 @jit_inline
 def first_attitude(cfg, k):
-    """(λ, half-angles (ch, sh, chi, shi)) at the first sample, k its attitude kinematics."""
+    """
+    (λ and λ', half-angles (ch, sh, chi, shi)) at the first sample, k its kinematics.
+
+    λ' as the first interval will start (:func:`initial_attitude_state`) but without the
+    random bias b(0), which is drawn there; for the gyrohorizoncompass λ4 = lm R q.
+    """
     ch, sh, chi, shi = frame_half_angles(cfg, 1.0, 0.0, k[9], k[10])
-    l0, l1, l2, l3, _, _, _, _ = initial_attitude(cfg, ch, sh, chi, shi, k[2], k[11])
-    return (l0, l1, l2, l3, 0.0, 0.0, 0.0, 0.0), (ch, sh, chi, shi)
+    l0, l1, l2, l3, d0, d1, d2, d3 = initial_attitude(cfg, ch, sh, chi, shi, k[2], k[11])
+    if cfg[C_FORM] == GYROCOMPASS:
+        u2 = 2.0 * (l0 * d2 + l1 * d3 - l2 * d0 - l3 * d1)
+        ay = rotate_to_instrument(l0, l1, l2, l3, k[0], k[1], k[2])[1]
+        return (l0, l1, l2, l3, cfg[C_LM] * cfg[C_RADIUS] * (u2 + ay), 0.0, 0.0, 0.0), \
+            (ch, sh, chi, shi)
+    r, _ = spin(cfg, k[11], k[12])
+    d0, d1, d2, d3 = add_drift(l0, l1, l2, l3, d0, d1, d2, d3, cfg[C_DRIFT], cfg[C_DRIFT + 1],
+                               0.0)
+    d0, d1, d2, d3 = project_rate(l0, l1, l2, l3, d0, d1, d2, d3, k[0], k[1], k[2],
+                                  r + cfg[C_DRIFT + 2])
+    return (l0, l1, l2, l3, d0, d1, d2, d3), (ch, sh, chi, shi)
 
 
 # =========================================================================== outputs
@@ -224,11 +278,36 @@ def outputs(l0, l1, l2, l3, c, s, ci, si):
 
 
 @jit_inline
-def write_outputs(out, t, z, ch, sh, chi, shi, lat, lon, norm_error, n, h):
-    """Fill the output vector of one sample."""
+def sensed(cfg, z, k):
+    """
+    Return what instruments on the platform read, platform axes: ω (rad/s) and f (m/s²).
+
+    ω the absolute angular velocity (C(1.6) solved: vector part of 2 λ̄∘λ' plus A ω0; for the
+    gyrohorizoncompass (0, λ4/(lm R), -M_x/λ4), C(2.2)); f = A (w1, w2, w3 + g) the specific
+    force at the pivot, C(1.7).  k: the attitude kinematics at the sample.
+    """
+    l0, l1, l2, l3 = z[0], z[1], z[2], z[3]
+    fx, fy, fz = rotate_to_instrument(l0, l1, l2, l3, k[6], k[7], k[8] + cfg[C_GRAVITY])
+    if cfg[C_FORM] == GYROCOMPASS:
+        m_x = -cfg[C_LM] * fy + cfg[C_TORQUE] * inertia(cfg)
+        return 0.0, z[4] / (cfg[C_LM] * cfg[C_RADIUS]), -m_x / z[4], fx, fy, fz
+    d0, d1, d2, d3 = z[4], z[5], z[6], z[7]
+    ax, ay, az = rotate_to_instrument(l0, l1, l2, l3, k[0], k[1], k[2])
+    return (2.0 * (l0 * d1 - l1 * d0 - l2 * d3 + l3 * d2) + ax,
+            2.0 * (l0 * d2 + l1 * d3 - l2 * d0 - l3 * d1) + ay,
+            2.0 * (l0 * d3 - l3 * d0 - l1 * d2 + l2 * d1) + az, fx, fy, fz)
+
+
+@jit_inline
+def write_outputs(out, cfg, t, z, k, ch, sh, chi, shi, lat, lon, norm_error, n, h):
+    """Fill the output vector of one sample; k its attitude kinematics."""
     o = outputs(z[0], z[1], z[2], z[3], ch, sh, chi, shi)
     for j in range(12):
         out[O_ORI + j] = o[j]
+    w = sensed(cfg, z, k)
+    for j in range(3):
+        out[O_W + j] = w[j]
+        out[O_F + j] = w[3 + j]
     out[O_LAT], out[O_LON] = degrees_lat_lon(lat, lon)
     out[O_T], out[O_NORM], out[O_N], out[O_H] = t, norm_error, n, h
 
@@ -323,21 +402,21 @@ def end_sample(cfg, mem, count, ae, an, hc, tau_end, tail, anchor, kin, has_pos,
     """
     Finish an interval: a fix replaces the track's position, then history, track, caches commit.
 
-    Returns (status, tail, the frames' half angles (ch, sh, chi, shi)); nothing is committed
-    on failure (the value goes to mem[M_ERRVAL]).
+    Returns (status, tail, the frames' half angles (ch, sh, chi, shi), the kinematics at the
+    end); nothing is committed on failure (the value goes to mem[M_ERRVAL]).
     """
     if has_pos:  # a fix moves the pivot: the kinematics at the end move with it
         tail = (tail[0], math.radians(lat_fix), math.radians(lon_fix))
         kin = kinematics_at(cfg, hc, tau_end, tail[0], tail[1], anchor)
         if kin[0] != OK:
             mem[M_ERRVAL] = kin[1]
-            return kin[0], tail, (1.0, 0.0, 1.0, 0.0)
+            return kin[0], tail, (1.0, 0.0, 1.0, 0.0), kin
     mem[M_Y + Y_PSI], mem[M_Y + Y_LAT], mem[M_Y + Y_LON] = tail
     mem[M_STARTED] = 1.0
     commit_history(mem, count, ae, an)
     keep_caches(mem, anchor, kin)
     shf, chf = sincos_near(0.5 * tail[0], 0.5 * anchor[0], anchor[7], anchor[6])
-    return OK, tail, frame_half_angles(cfg, chf, shf, kin[11], kin[12])
+    return OK, tail, frame_half_angles(cfg, chf, shf, kin[11], kin[12]), kin
 
 
 @jit_inline
@@ -354,18 +433,25 @@ def step_sample(cfg, mem, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix, o
     if st != OK:
         return st
     if first:
-        z, hal = first_attitude(cfg, attitude_kinematics(kin))
-        write_outputs(out, t, z, hal[0], hal[1], hal[2], hal[3], tail[1], tail[2], 0.0, 0, 0.0)
+        k1 = attitude_kinematics(kin)
+        z, hal = first_attitude(cfg, k1)
+        write_outputs(out, cfg, t, z, k1, hal[0], hal[1], hal[2], hal[3], tail[1], tail[2],
+                      0.0, 0, 0.0)
         return OK
+    ns = (mem[M_NOISE], mem[M_NOISE + 1], mem[M_NOISE + 2], mem[M_NOISE + 3],
+          mem[M_NOISE + 4], mem[M_NOISE + 5], mem[M_NOISE + 6])
     if mem[M_STARTED] != 0.0:
         z = (mem[M_Y], mem[M_Y + 1], mem[M_Y + 2], mem[M_Y + 3], mem[M_Y + 4], mem[M_Y + 5],
              mem[M_Y + 6], mem[M_Y + 7])
     else:
-        st, val, z = initial_attitude_state(cfg, attitude_kinematics(kin0))
+        st, val, z, ns = initial_attitude_state(cfg, attitude_kinematics(kin0), ns,
+                                                mem[M_SEEDED] != 0.0)
         if st != OK:
             mem[M_ERRVAL] = val
             return st
+    gyrocompass = cfg[C_FORM] == GYROCOMPASS
     norm_error = 0.0
+    a0 = a1 = a2 = i0 = i1 = 0.0       # ∫ε dt and ∫L dt over the interval
     for i in range(n):
         tau = i * h
         tau_end = t - t_prev if i == n - 1 else tau + h
@@ -373,17 +459,29 @@ def step_sample(cfg, mem, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix, o
         if st != OK:
             mem[M_ERRVAL] = val
             return st
-        z, err = attitude_step(cfg, z, h, kins)
+        z, err, ns, angle, impulse = error_step(cfg, z, ns, h, kins, gyrocompass)
+        a0, a1, a2 = a0 + angle[0], a1 + angle[1], a2 + angle[2]
+        i0, i1 = i0 + impulse[0], i1 + impulse[1]
         if err > norm_error:
             norm_error = err
-    st, tail, hal = end_sample(cfg, mem, count, ae, an, hc, t - t_prev, tail, anchor, kin,
-                               has_pos, lat_fix, lon_fix)
+    st, tail, hal, kin = end_sample(cfg, mem, count, ae, an, hc, t - t_prev, tail, anchor,
+                                    kin, has_pos, lat_fix, lon_fix)
     if st != OK:
         return st
     for j in range(8):
         mem[M_Y + j] = z[j]
-    write_outputs(out, t, z, hal[0], hal[1], hal[2], hal[3], tail[1], tail[2], norm_error, n,
-                  h)
+    if cfg[C_ERRORS] != 0.0:
+        mem[M_SEEDED] = 1.0
+        for j in range(NOISE_SIZE):
+            mem[M_NOISE + j] = ns[j]
+        mem[M_DRIFT_ANGLE] += a0
+        mem[M_DRIFT_ANGLE + 1] += a1
+        mem[M_DRIFT_ANGLE + 2] += a2
+        mem[M_IMPULSE] += i0
+        mem[M_IMPULSE + 1] += i1
+        mem[M_ERROR_TIME] += t - t_prev
+    write_outputs(out, cfg, t, z, attitude_kinematics(kin), hal[0], hal[1], hal[2], hal[3],
+                  tail[1], tail[2], norm_error, n, h)
     return OK
 
 
