@@ -102,33 +102,58 @@ def scenario_motion(name: str, duration: float, rate: float, **options) -> BaseM
 
 def bag_motion(path: str, velocity_topic: str = '/base/velocity',
                acceleration_topic: str = '/base/acceleration',
-               fix_topic: str = '/base/fix') -> BaseMotion:
+               fix_topic: str = '/base/fix', odometry_heading: float = 0.0) -> BaseMotion:
     """
     Read the base motion of a recorded bag once, as arrays.
 
-    Sample times are the velocity messages' header stamps (ns / 1e9 s); an acceleration
-    is used when every velocity has one of the same stamp (else the simulator estimates it, as
-    the replay does for unpaired velocities); a fix applies to the next velocity sample, as
-    in the node's gate, and fixes with status NO_FIX are ignored.  The stamps must increase
-    strictly: a bag with resets or rejected samples is for ``gyro-platform replay``.
+    Sample times are the velocity messages' header stamps (ns / 1e9 s); the velocity topic
+    may hold any type the replay takes (TwistStamped, TwistWithCovarianceStamped, Odometry
+    rotated into ENU with ``odometry_heading``), decoded by the same kernels.  An
+    acceleration is used when every velocity has one of the same stamp (else the simulator
+    estimates it, as the replay does for unpaired velocities); a fix applies to the next
+    velocity sample, as in the node's gate, and fixes with status NO_FIX are ignored.  The
+    stamps must increase strictly and every message must decode: a bag with resets or
+    rejected samples is for ``gyro-platform replay``.
     """
+    from gyro_platform.bag.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN,
+                                       heading_rotation, ODOMETRY)
+    from gyro_platform.bag.inputs import accepted_types, foreign_decoder, input_layout
     from gyro_platform.bag.reader import BagReader   # mcap and rclpy: only for bags
+    from gyro_platform.core.gate import ACCELERATION, FIX, VELOCITY
     stamps, velocity, accel, fixes = [], [], {}, []
     pending_fix = None
     reader = BagReader(path)
-    for topic, _, _, msg in reader.messages([velocity_topic, acceleration_topic, fix_topic]):
-        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if topic == velocity_topic:
-            v = msg.twist.linear
+    rot = heading_rotation(odometry_heading)
+    kinds = {velocity_topic: VELOCITY, acceleration_topic: ACCELERATION, fix_topic: FIX}
+    decoders: dict = {}
+    rotated = False         # an Odometry velocity: the heading is part of the motion's source
+    for topic, msg_type, _, data in reader.raw_messages(list(kinds)):
+        kind = kinds[topic]
+        layout = input_layout(kind, msg_type)
+        rotated = rotated or layout == ODOMETRY
+        if layout is None:
+            raise ValueError(f"{path}: topic '{topic}' has type {msg_type}, expected "
+                             f'{accepted_types(kind)}')
+        status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout, rot)
+        if status == FOREIGN:
+            if msg_type not in decoders:
+                decoders[msg_type] = foreign_decoder(msg_type, layout, rot)
+            status, ns, x, y, z = decoders[msg_type](data) or (status, ns, x, y, z)
+        if status == BAD_QUATERNION:
+            raise ValueError(f'{path}: an odometry message on {topic} has an orientation of '
+                             f'norm {x:.9g}, not a unit quaternion: a campaign needs a clean '
+                             'base motion (gyro-platform replay gates a bag)')
+        if status != DECODED:
+            raise ValueError(f'{path}: a message on {topic} does not decode')
+        if kind == VELOCITY:
             stamps.append(ns)
-            velocity.append((v.x, v.y, v.z))
+            velocity.append((x, y, z))
             fixes.append(pending_fix if pending_fix is not None else (np.nan, np.nan))
             pending_fix = None
-        elif topic == acceleration_topic:
-            a = msg.accel.linear
-            accel[ns] = (a.x, a.y, a.z)
-        elif msg.status.status >= 0:
-            pending_fix = (msg.latitude, msg.longitude)
+        elif kind == ACCELERATION:
+            accel[ns] = (x, y, z)
+        elif z >= 0:
+            pending_fix = (x, y)
     if len(stamps) < 2:
         raise ValueError(f'{path}: {len(stamps)} velocity message(s) on {velocity_topic}; a '
                          'campaign needs at least two')
@@ -139,12 +164,13 @@ def bag_motion(path: str, velocity_topic: str = '/base/velocity',
                          'needs a clean base motion (gyro-platform replay gates a bag)')
     acc = np.array([accel[s] for s in stamps]) if all(s in accel for s in stamps) else None
     pos = np.array(fixes, dtype=np.float64)
+    source = {'bag': os.path.abspath(path), 'velocity_topic': velocity_topic,
+              'acceleration_topic': acceleration_topic, 'fix_topic': fix_topic,
+              'acceleration': acc is not None}
+    if rotated:
+        source['odometry_heading'] = float(odometry_heading)
     return BaseMotion(ns / 1e9, np.array(velocity), acc,
-                      None if np.isnan(pos).all() else pos,
-                      source={'bag': os.path.abspath(path), 'velocity_topic': velocity_topic,
-                              'acceleration_topic': acceleration_topic,
-                              'fix_topic': fix_topic,
-                              'acceleration': acc is not None})
+                      None if np.isnan(pos).all() else pos, source=source)
 
 
 def run_campaign(params: dict | None, motion: BaseMotion, members: Members, output: str, *,

@@ -16,6 +16,7 @@ from typing import Any
 
 from gyro_platform.core.parameters import (CORE_PARAMETERS, GATE_PARAMETERS, ParameterError,
                                            ParamSpec)
+from gyro_platform.topics import VELOCITY_INPUTS
 import yaml
 
 NODE_NAME = 'gyro_platform_node'
@@ -24,6 +25,16 @@ NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
     _P('frame_id', 'frame', 'enu', '-',
        'header.frame_id of platform/orientation, platform/error and platform/tilt: the local '
        'east-north-up frame at the pivot (REP 103).'),
+    _P('velocity_input', 'str', 'twist', '-',
+       "Message type of base/velocity: 'twist' (geometry_msgs/TwistStamped, ENU), "
+       "'twist_with_covariance' (geometry_msgs/TwistWithCovarianceStamped, ENU: GNSS drivers) "
+       "or 'odometry' (nav_msgs/Odometry: the twist in child_frame_id axes, rotated into the "
+       'world frame by the pose orientation; see odometry_heading). The replay reads the type '
+       'from the bag instead.', choices=tuple(VELOCITY_INPUTS), structural=True),
+    _P('odometry_heading', 'float', 0.0, 'deg',
+       "With velocity_input 'odometry': the angle from east to the odom frame's x axis, "
+       'counter-clockwise (0: the odom frame is ENU-aligned, REP 105).', low=-360.0,
+       high=360.0, structural=True),
     _P('diagnostics_period', 'float', 1.0, 's',
        'Period of /diagnostics, on the steady (wall) clock so it also runs under use_sim_time.',
        low=0.01, high=3600.0, structural=True),

@@ -23,18 +23,20 @@ import sys
 import threading
 import time
 
-from gyro_platform.bag.cdr import NAVSATFIX, stamped_size, STAMPED_VECTOR
+from gyro_platform.bag.cdr import heading_rotation, stamped_size
 from gyro_platform.bag.chunks import (ACCELERATION, build_chunk, ChunkDecoder, Events, FIX,
                                       INDEX_HEAD, MESSAGE_HEAD, message_indexes, OTHER,
                                       VELOCITY)
 from gyro_platform.bag.data_section import DataSection
+from gyro_platform.bag.inputs import (accepted_types, canonical_type, foreign_decoder,
+                                      input_layout, INPUT_NAMES, VELOCITY_INPUT_OF_TYPE)
 from gyro_platform.bag.reader import BagInfo, BagReader, BagReadError
-from gyro_platform.bag.schemas import message_class, SchemaError
+from gyro_platform.bag.schemas import SchemaError
 from gyro_platform.bag.writer import BagExistsError, ChunkWriter, INCOMPLETE_KEY, PARAMETERS_KEY
 from gyro_platform.config import core_params, gate_values, node_values
 from gyro_platform.core.gate import COUNTERS, Gate
 from gyro_platform.topics import (absolute, ACCELERATION_TYPE, FIX_TYPE, OUTPUT_QOS,
-                                  PLATFORM_TOPICS, PLATFORM_TYPES, VELOCITY_TYPE)
+                                  PLATFORM_TOPICS, PLATFORM_TYPES)
 import numpy as np
 import yaml
 
@@ -96,24 +98,6 @@ class ReplaySummary:
         return '\n'.join(lines)
 
 
-def _fallback(msg_type: str, kind: int):
-    """Make an rclpy decoder for payloads the kernel does not read (another encapsulation)."""
-    from rclpy.serialization import deserialize_message   # heavy: only when needed
-    cls = message_class(msg_type)
-
-    def decode(data: bytes):
-        try:
-            m = deserialize_message(data, cls)
-        except Exception:  # noqa: BLE001 - rclpy raises bare RuntimeError-likes
-            return None
-        ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-        if kind == FIX:
-            return ns, m.latitude, m.longitude, float(m.status.status)
-        v = (m.twist if kind == VELOCITY else m.accel).linear
-        return ns, v.x, v.y, v.z
-    return decode
-
-
 def _offered_qos(text: str) -> list | None:
     """Read a channel's offered_qos_profiles YAML: a list, or None if empty or unreadable."""
     try:
@@ -123,7 +107,22 @@ def _offered_qos(text: str) -> list | None:
     return qos if isinstance(qos, list) and qos else None
 
 
-def _check_topics(info: BagInfo, path: str, topics: dict[int, str]) -> None:
+def input_types(info: BagInfo, path: str, topics: dict[int, str]) -> dict[int, str]:
+    """
+    Detect the message type of each base-motion topic of a bag; return gate kind -> type.
+
+    Every type :data:`gyro_platform.bag.inputs.INPUT_LAYOUTS` takes is accepted (the velocity
+    as TwistStamped, TwistWithCovarianceStamped or Odometry).  The velocity topic must be in
+    the bag; an acceleration or fix topic its summary does not list gets the node's type
+    (AccelStamped, NavSatFix), for messages its data section may still hold.
+
+    Raises
+    ------
+    BagReadError
+        The topics coincide, the velocity topic is missing, or a topic has a type its input
+        does not take (one line naming the topic, its type and the accepted ones).
+
+    """
     velocity, acceleration, fix = topics[VELOCITY], topics[ACCELERATION], topics[FIX]
     if len({velocity, acceleration, fix}) != 3:
         raise BagReadError(f'the velocity, acceleration and fix topics must differ, got '
@@ -131,13 +130,16 @@ def _check_topics(info: BagInfo, path: str, topics: dict[int, str]) -> None:
     if velocity not in info.topics:
         raise BagReadError(f"{path}: no velocity topic '{velocity}' (topics: "
                            f"{', '.join(info.topics) or 'none'}); use --velocity-topic")
-    for kind, topic, expected in ((VELOCITY, velocity, VELOCITY_TYPE),
-                                  (ACCELERATION, acceleration, ACCELERATION_TYPE),
-                                  (FIX, fix, FIX_TYPE)):
-        if topic in info.topics and info.topics[topic].type != expected:
-            name = {VELOCITY: 'velocity', ACCELERATION: 'acceleration', FIX: 'fix'}[kind]
-            raise BagReadError(f"{path}: {name} topic '{topic}' has type "
-                               f'{info.topics[topic].type}, expected {expected}')
+    types = {ACCELERATION: ACCELERATION_TYPE, FIX: FIX_TYPE}
+    for kind, topic in topics.items():
+        if topic not in info.topics:
+            continue
+        msg_type = info.topics[topic].type
+        if input_layout(kind, msg_type) is None:
+            raise BagReadError(f"{path}: {INPUT_NAMES[kind]} topic '{topic}' has type "
+                               f'{msg_type}, expected {accepted_types(kind)}')
+        types[kind] = canonical_type(msg_type)
+    return types
 
 
 def replay(input_path: str, output_path: str, params: dict | None = None, *,
@@ -153,17 +155,20 @@ def replay(input_path: str, output_path: str, params: dict | None = None, *,
         The input bag (folder or .mcap) and the new output bag folder.
     params
         Node parameter values (``gyro_platform.config.NODE_PARAMETERS``: the simulator's, the
-        gate's limits, ``frame_id``), e.g. from :func:`gyro_platform.config.load_params_file`;
-        missing ones take the node's defaults.
+        gate's limits, ``frame_id``, ``odometry_heading``), e.g. from
+        :func:`gyro_platform.config.load_params_file`; missing ones take the node's defaults.
+        ``velocity_input`` is not read: the type of the velocity topic in the bag says it
+        (the output's stored parameters carry the detected one).
     velocity_topic, acceleration_topic, fix_topic
-        The base-motion topics of the input bag.
+        The base-motion topics of the input bag; each one's message type is detected from
+        the bag (:func:`input_types`).
     progress
         Show a progress bar on stderr (only when it is a terminal).
 
     Raises
     ------
     BagReadError
-        Missing, truncated or corrupt input, or a base-motion topic of the wrong type.
+        Missing, truncated or corrupt input, or a base-motion topic of a type not taken.
     BagExistsError, BagWriteError
         The output exists or cannot be created.
     ParameterError
@@ -176,7 +181,8 @@ def replay(input_path: str, output_path: str, params: dict | None = None, *,
     reader = BagReader(input_path)
     info = reader.info()
     topics = {VELOCITY: velocity_topic, ACCELERATION: acceleration_topic, FIX: fix_topic}
-    _check_topics(info, str(input_path), topics)
+    types = input_types(info, str(input_path), topics)
+    values['velocity_input'] = VELOCITY_INPUT_OF_TYPE[types[VELOCITY]]
     output = os.path.abspath(os.fspath(output_path)).rstrip(os.sep)
     for taken in (output, output + '.partial'):
         if os.path.lexists(taken):
@@ -187,7 +193,7 @@ def replay(input_path: str, output_path: str, params: dict | None = None, *,
     summary = ReplaySummary(str(input_path), output)
     done = False
     try:
-        _run(reader, info, gate, writer, topics, values['frame_id'], summary, progress)
+        _run(reader, info, gate, writer, topics, types, values, summary, progress)
         done = True
     except (KeyboardInterrupt, _Terminated):
         writer.custom_data[INCOMPLETE_KEY] = (f'interrupted after {summary.messages} of '
@@ -226,13 +232,13 @@ def _on_sigterm(signum, frame):
 
 
 def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topics: dict,
-         frame_id: str, summary: ReplaySummary, progress: bool) -> None:
-    kinds = {topics[VELOCITY]: (VELOCITY, STAMPED_VECTOR),
-             topics[ACCELERATION]: (ACCELERATION, STAMPED_VECTOR),
-             topics[FIX]: (FIX, NAVSATFIX)}
-    fallback = {VELOCITY: _fallback(VELOCITY_TYPE, VELOCITY),
-                ACCELERATION: _fallback(ACCELERATION_TYPE, ACCELERATION),
-                FIX: _fallback(FIX_TYPE, FIX)}
+         types: dict, values: dict, summary: ReplaySummary, progress: bool) -> None:
+    frame_id = values['frame_id']
+    rot = heading_rotation(values['odometry_heading'])
+    kinds = {topics[kind]: (kind, input_layout(kind, msg_type))
+             for kind, msg_type in types.items()}
+    fallback = {kind: foreign_decoder(msg_type, input_layout(kind, msg_type), rot)
+                for kind, msg_type in types.items()}
     out_ids: dict[str, int] = {}
     for t in info.topics.values():
         if t.name not in OUTPUT_TOPICS:
@@ -251,7 +257,7 @@ def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topi
     try:
         summary.summary_count = info.message_count
         for file in reader.files:
-            decoder = ChunkDecoder(kinds, fallback, file)
+            decoder = ChunkDecoder(kinds, fallback, file, rot)
             chan_out = np.full(65536, -1, dtype=np.int64)
             section = DataSection(file)
             for records in section.buffers():

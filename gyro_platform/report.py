@@ -3,7 +3,9 @@
 
 Reads ``/platform/tilt`` (Vector3Stamped error angles, rad: x, y = tilt about the ideal x0, y0
 axes, z = azimuth error) and the base track from ``/base/fix`` (NavSatFix) or, without fixes,
-dead-reckoned from ``/base/velocity`` on the sphere.  Plots are made headless (Agg backend).
+dead-reckoned from ``/base/velocity`` on the sphere (any velocity type the replay takes, read as
+it does: an Odometry rotated into ENU with the bag's stored ``odometry_heading``).  Plots are
+made headless (Agg backend).
 
 Dominant oscillation period: the peak of the Hann-windowed, zero-padded FFT of the tilt
 components within the Schuler band (10 min to 4 h; the Schuler period is 2π√(R/g) ≈ 84.4 min),
@@ -17,13 +19,14 @@ from dataclasses import dataclass, field
 import math
 import os
 
-from gyro_platform.bag.cdr import (decode, DECODED, FOREIGN, NAVSATFIX, STAMPED_VECTOR,
-                                   VECTOR3_STAMPED)
+from gyro_platform.bag.cdr import (decode, DECODED, FOREIGN, heading_rotation, NAVSATFIX,
+                                   STAMPED_VECTOR, VECTOR3_STAMPED)
+from gyro_platform.bag.inputs import foreign_decoder, input_layout
 from gyro_platform.bag.reader import BagReader, BagReadError
-from gyro_platform.bag.schemas import message_class
 from gyro_platform.bag.writer import PARAMETERS_KEY
+from gyro_platform.config import NODE_BY_NAME
 from gyro_platform.core.dead_reckoning import DeadReckoner
-from gyro_platform.core.gate import STATUS_NO_FIX
+from gyro_platform.core.gate import FIX, STATUS_NO_FIX, VELOCITY
 from gyro_platform.core.parameters import CORE_BY_NAME, ParameterError, validate_params
 import numpy as np
 import yaml
@@ -145,11 +148,17 @@ def report(bag: str, out_dir: str | None = None, *, orientation_topic: str = '/p
     t_ns, ex, ey, ez = array('q'), array('d'), array('d'), array('d')
     fix_lat, fix_lon = array('d'), array('d')
     vel_t, vel_e, vel_n = array('q'), array('d'), array('d')
+    rot = heading_rotation(stored_value(reader, 'odometry_heading'))
+    foreign: dict = {}
     for topic, msg_type, _, data in reader.raw_messages([orientation_topic, fix_topic,
                                                          velocity_topic]):
-        layouts = {fix_topic: NAVSATFIX, velocity_topic: STAMPED_VECTOR}
-        layout = layouts.get(topic, VECTOR3_STAMPED)
-        decoded = _decoded(data, layout, msg_type)
+        if topic == fix_topic:
+            layout = input_layout(FIX, msg_type) or NAVSATFIX
+        elif topic == velocity_topic:
+            layout = input_layout(VELOCITY, msg_type) or STAMPED_VECTOR
+        else:
+            layout = VECTOR3_STAMPED
+        decoded = _decoded(data, layout, msg_type, rot, foreign)
         if decoded is None:
             continue
         ns, x, y, z = decoded
@@ -209,24 +218,35 @@ def run_parameters(reader: BagReader) -> dict:
         return validate_params({})
 
 
-def _decoded(data: bytes, layout: int, msg_type: str):
-    """(stamp ns, x, y, z) of one message, or None when it does not decode."""
-    status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout)
+def stored_value(reader: BagReader, name: str):
+    """Return node parameter ``name`` as the bag's metadata stored it, else its default."""
+    spec = NODE_BY_NAME[name]
+    text = reader.custom_data().get(PARAMETERS_KEY)
+    try:
+        values = yaml.safe_load(text) if text else {}
+        return spec.check(values.get(name, spec.default))
+    except (yaml.YAMLError, AttributeError, ParameterError):
+        return spec.default
+
+
+def _decoded(data: bytes, layout: int, msg_type: str, rot: np.ndarray, foreign: dict):
+    """
+    (stamp ns, x, y, z) of one message, or None when it does not decode (or is rejected).
+
+    ``foreign`` caches the rclpy decoders of other encapsulations by (type, layout).
+    """
+    status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout, rot)
     if status == DECODED:
         return ns, x, y, z
     if status != FOREIGN:
         return None
-    from rclpy.serialization import deserialize_message   # heavy: foreign CDR only
-    try:
-        m = deserialize_message(data, message_class(msg_type))
-    except Exception:  # noqa: BLE001 - rclpy raises bare RuntimeError-likes
+    key = (msg_type, layout)
+    if key not in foreign:
+        foreign[key] = foreign_decoder(msg_type, layout, rot)
+    decoded = foreign[key](data)
+    if decoded is None or decoded[0] != DECODED:
         return None
-    ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-    if layout == NAVSATFIX:
-        return ns, m.latitude, m.longitude, float(m.status.status)
-    body = m.vector if hasattr(m, 'vector') else (m.twist if hasattr(m, 'twist') else m.accel)
-    v = body.linear if hasattr(body, 'linear') else body
-    return ns, v.x, v.y, v.z
+    return decoded[1:]
 
 
 def _plots(out_dir, t, x, y, z, tilt, lat, lon) -> list[str]:

@@ -11,6 +11,11 @@ VELOCITY_TOPIC = 'base/velocity'
 ACCELERATION_TOPIC = 'base/acceleration'
 FIX_TOPIC = 'base/fix'
 VELOCITY_TYPE = 'geometry_msgs/msg/TwistStamped'
+TWIST_WITH_COVARIANCE_TYPE = 'geometry_msgs/msg/TwistWithCovarianceStamped'
+ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
+# the node's parameter velocity_input -> the type of base/velocity (README "Velocity inputs")
+VELOCITY_INPUTS = {'twist': VELOCITY_TYPE, 'twist_with_covariance': TWIST_WITH_COVARIANCE_TYPE,
+                   'odometry': ODOMETRY_TYPE}
 ACCELERATION_TYPE = 'geometry_msgs/msg/AccelStamped'
 FIX_TYPE = 'sensor_msgs/msg/NavSatFix'
 

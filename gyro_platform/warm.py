@@ -13,7 +13,8 @@ import os
 import tempfile
 import time
 
-from gyro_platform.bag.cdr import decode, PlatformEncoder, STAMPED_VECTOR
+from gyro_platform.bag.cdr import (decode, heading_rotation, ODOMETRY, PlatformEncoder,
+                                   STAMPED_VECTOR)
 from gyro_platform.bag.writer import BagWriter
 from gyro_platform.core.dead_reckoning import DeadReckoner
 from gyro_platform.core.ensemble import simulate_ensemble
@@ -41,6 +42,8 @@ def warm() -> float:
     gate.push(VELOCITY, 0, 1.0, 0.0, 0.0)
     gate.flush()
     decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR)
+    # every velocity layout (Odometry rotated by a heading) is the same kernel signature
+    decode(np.zeros(4, dtype=np.uint8), ODOMETRY, heading_rotation(30.0))
     PlatformEncoder('enu').encode(0, 0, np.zeros(OUT_SIZE))
     with tempfile.TemporaryDirectory() as tmp:
         bag = os.path.join(tmp, 'warm')

@@ -4,15 +4,15 @@ The input gate (core/gate.py, a kernel over event arrays) equals the reference g
 Random event streams with every anomaly the gate knows (non-finite values, speeds and
 accelerations above the limits, also exactly at them, duplicates, small steps back, loops
 and forward jumps that restart, gaps, missing, early, late, repeated and unmatched
-accelerations, fixes valid, invalid, NO_FIX and polar, stamps before 1970) go message by
-message through the reference gate (test/reference/input_gate.py, plain Python) feeding the
-streaming Simulator,
-and in random batches through the production gate: identical counters, identical released
-samples (same stamps, in order), and states within 1e-12.
+accelerations, fixes valid, invalid, NO_FIX and polar, stamps before 1970, odometry with an
+unusable orientation) go message by message through the reference gate
+(test/reference/input_gate.py, plain Python) feeding the streaming Simulator, and in random
+batches through the production gate: identical counters, identical released samples (same
+stamps, in order), and states within 1e-12.
 """
 from dataclasses import asdict
 
-from gyro_platform.core.gate import ACCELERATION, FIX, Gate, OTHER, VELOCITY
+from gyro_platform.core.gate import ACCELERATION, BAD_ORIENTATION, FIX, Gate, OTHER, VELOCITY
 from gyro_platform.core.kernel import layout as o
 import numpy as np
 import pytest
@@ -24,8 +24,14 @@ LIMITS = GateLimits(max_speed=60.0, max_acceleration=5.0, max_gap=0.05, reset_th
 TOL = 1e-12      # states: same kernel, same inputs -> expected bit-equal; 1e-12 allowed
 
 
-def random_stream(rng, n=1500):
-    """(kind, ns, vals) lists: a 100 Hz turning base with anomalies everywhere."""
+def random_stream(rng, n=1500, odometry=None):
+    """
+    (kind, ns, vals) lists: a 100 Hz turning base with anomalies everywhere.
+
+    ``odometry``: a generator of its own for the odometry messages with an unusable
+    orientation (so that the other events stay those of ``rng``).
+    """
+    odometry = odometry or np.random.default_rng(0)
     kinds, stamps, vals = [], [], []
 
     def add(kind, ns, v):
@@ -85,6 +91,12 @@ def random_stream(rng, n=1500):
         if rng.random() < 0.006:                                   # before 1970
             add(int(rng.choice([VELOCITY, ACCELERATION, FIX])), -int(rng.integers(1, 10**10)),
                 [1.0, 0.0, 0.0])
+        r = odometry.random()
+        if r < 0.01:                     # an odometry whose quaternion was refused: its norm
+            add(BAD_ORIENTATION, ns + int(odometry.integers(-2, 3)) * step,
+                [float(odometry.choice([0.0, 0.5, 1.002, np.nan])), 0.0, 0.0])
+        elif r < 0.012:                  # ... and stamped before 1970
+            add(BAD_ORIENTATION, -int(odometry.integers(1, 10**10)), [0.0, 0.0, 0.0])
         if rng.random() < 0.003:                                   # accelerations that never
             for j in range(70):                                    # meet their velocity
                 add(ACCELERATION, ns + 10**9 * 3600 + j, a)
@@ -112,6 +124,8 @@ def run_reference(params, kinds, stamps, vals):
             states += pipe.acceleration(ns, v)
         elif kind == FIX:
             states += pipe.fix(ns, v[0], v[1], v[2])
+        elif kind == BAD_ORIENTATION:
+            states += pipe.bad_orientation(ns)
     states += pipe.flush()
     return pipe.counters, states
 
@@ -140,7 +154,7 @@ def run_gate(params, kinds, stamps, vals, rng):
 ])
 def test_gate_equals_reference_gate(seed, params):
     rng = np.random.default_rng(seed)
-    stream = random_stream(rng)
+    stream = random_stream(rng, odometry=np.random.default_rng([seed, 1]))
     py_counters, py_states = run_reference(params, *stream)
     c_counters, c_states = run_gate(params, *stream, rng)
     assert c_counters == py_counters
@@ -148,7 +162,8 @@ def test_gate_equals_reference_gate(seed, params):
     for key in ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
                 'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'gaps', 'resets',
                 'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix',
-                'rejected_kinematics', 'missing_estimated', 'rejected_stamp'):
+                'rejected_kinematics', 'missing_estimated', 'rejected_stamp',
+                'rejected_orientation'):
         assert py_counters[key] > 0, key
     assert len(c_states) == len(py_states) == py_counters['accepted']
     assert [ns for ns, _ in c_states] == [ns for ns, _ in py_states]

@@ -10,19 +10,37 @@ time, so both write the same bytes.  Output bytes equal rclpy's ``serialize_mess
 for the alignment padding, which is zero here (rclpy leaves it uninitialised).
 
 Decoding returns a status: DECODED, FOREIGN (another encapsulation, e.g. big-endian: the
-caller may ask rclpy) or CORRUPT (too short, or lengths that point past the end).
+caller may ask rclpy: :mod:`gyro_platform.bag.foreign`), CORRUPT (too short, or lengths that
+point past the end) or BAD_QUATERNION (an Odometry whose pose orientation is not finite or not
+within QUATERNION_TOLERANCE of unit norm: x is its norm, the gate counts it).
+
+The velocity layouts give the ENU velocity of the base however it arrives: TwistStamped and
+TwistWithCovarianceStamped already are ENU; an Odometry's twist is in its ``child_frame_id``
+axes, rotated here into the odom frame by the pose's orientation (normalised), then into ENU
+by the odom frame's heading (``rot`` = (cos, sin) of ``odometry_heading``, the angle from east
+to the odom x axis, counter-clockwise: :func:`heading_rotation`).
 """
 from __future__ import annotations
 
+import math
+
+from gyro_platform.core.gate import QUATERNION_TOLERANCE
 from gyro_platform.core.kernel.jit import jit, jit_inline
 from gyro_platform.core.kernel.layout import O_ANG, O_ERR, O_ORI
 import numpy as np
 
-DECODED, FOREIGN, CORRUPT = 0, 1, 2
+DECODED, FOREIGN, CORRUPT, BAD_QUATERNION = 0, 1, 2, 3
 # what is read from a payload: the linear Vector3 of a TwistStamped or AccelStamped, the
-# Vector3 of a Vector3Stamped, or (latitude, longitude, status) of a NavSatFix; the whole
+# Vector3 of a Vector3Stamped, (latitude, longitude, status) of a NavSatFix, the linear
+# Vector3 of a TwistWithCovarianceStamped, or the ENU velocity of an Odometry; the whole
 # message must be there
-STAMPED_VECTOR, NAVSATFIX, VECTOR3_STAMPED = 1, 2, 3
+STAMPED_VECTOR, NAVSATFIX, VECTOR3_STAMPED, TWIST_WITH_COVARIANCE, ODOMETRY = 1, 2, 3, 4, 5
+COVARIANCE_BYTES = 8 * 36
+# bytes from the (8-aligned) start of the pose of an Odometry: position (3 float64),
+# orientation (x, y, z, w), the pose covariance, the twist (linear, angular), its covariance
+ODOMETRY_ORIENTATION = 24
+ODOMETRY_TWIST = ODOMETRY_ORIENTATION + 32 + COVARIANCE_BYTES
+ODOMETRY_BYTES = ODOMETRY_TWIST + 48 + COVARIANCE_BYTES
 # the platform messages of a state (topics of gyro_platform.ros.topics.PLATFORM_TOPICS)
 ORIENTATION, ERROR, TILT = 0, 1, 2
 NS_PER_S = 1_000_000_000
@@ -108,12 +126,46 @@ def header(b, d, size):
 
 
 @jit_inline
-def decode_at(b, d, size, what, tmp8, tmpf):
+def odometry_velocity(b, q, rot, tmp8, tmpf):
+    """
+    (status, east, north, up) of the Odometry pose + twist starting at b[q] (8-aligned).
+
+    The twist's linear part (``child_frame_id`` axes) rotated by the pose's orientation,
+    normalised, into the odom frame, then about the vertical by ``rot`` = (cos, sin) of the
+    odom frame's heading into ENU.  BAD_QUATERNION (x = the norm) when the orientation is not
+    finite or not within QUATERNION_TOLERANCE of unit norm.
+    """
+    o = q + ODOMETRY_ORIENTATION
+    qx, qy = f64(b, o, tmp8, tmpf), f64(b, o + 8, tmp8, tmpf)
+    qz, qw = f64(b, o + 16, tmp8, tmpf), f64(b, o + 24, tmp8, tmpf)
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if not (math.isfinite(norm) and abs(norm - 1.0) <= QUATERNION_TOLERANCE):
+        return BAD_QUATERNION, norm, 0.0, 0.0
+    if norm != 1.0:
+        qx, qy, qz, qw = qx / norm, qy / norm, qz / norm, qw / norm
+    o = q + ODOMETRY_TWIST
+    vx, vy, vz = f64(b, o, tmp8, tmpf), f64(b, o + 8, tmp8, tmpf), f64(b, o + 16, tmp8, tmpf)
+    # v_odom = R(q) v_body, R the rotation matrix of the unit quaternion (x, y, z, w)
+    x = ((1.0 - 2.0 * (qy * qy + qz * qz)) * vx + 2.0 * (qx * qy - qw * qz) * vy
+         + 2.0 * (qx * qz + qw * qy) * vz)
+    y = (2.0 * (qx * qy + qw * qz) * vx + (1.0 - 2.0 * (qx * qx + qz * qz)) * vy
+         + 2.0 * (qy * qz - qw * qx) * vz)
+    z = (2.0 * (qx * qz - qw * qy) * vx + 2.0 * (qy * qz + qw * qx) * vy
+         + (1.0 - 2.0 * (qx * qx + qy * qy)) * vz)
+    c, s = rot[0], rot[1]
+    return DECODED, c * x - s * y, s * x + c * y, z
+
+
+@jit_inline
+def decode_at(b, d, size, what, rot, tmp8, tmpf):
     """
     (status, stamp ns, x, y, z) of the payload at b[d:d+size].
 
     ``what`` STAMPED_VECTOR: (x, y, z) of the linear part of a TwistStamped/AccelStamped;
-    VECTOR3_STAMPED: of the Vector3; NAVSATFIX: (latitude, longitude, status).
+    VECTOR3_STAMPED: of the Vector3; TWIST_WITH_COVARIANCE: of the twist's linear part of a
+    TwistWithCovarianceStamped; ODOMETRY: the ENU velocity of a nav_msgs/Odometry (see
+    :func:`odometry_velocity`; ``rot`` = (cos, sin) of the odom frame's heading; the other
+    layouts do not read it); NAVSATFIX: (latitude, longitude, status).
     """
     st, ns, p = header(b, d, size)
     if st != DECODED:
@@ -126,18 +178,58 @@ def decode_at(b, d, size, what, tmp8, tmpf):
         status = np.int64(b[d + status_at])
         return (DECODED, ns, f64(b, d + q, tmp8, tmpf), f64(b, d + q + 8, tmp8, tmpf),
                 float(status - 256 if status >= 128 else status))
+    if what == ODOMETRY:
+        c = align(p, 4)                 # child_frame_id: uint32 length (with the NUL), chars
+        if c + 4 > size:
+            return CORRUPT, ns, 0.0, 0.0, 0.0
+        q = c + 4 + u32(b, d + c)
+        if q > size:
+            return CORRUPT, ns, 0.0, 0.0, 0.0
+        q = align(q, 8)
+        if q + ODOMETRY_BYTES > size:
+            return CORRUPT, ns, 0.0, 0.0, 0.0
+        st, x, y, z = odometry_velocity(b, d + q, rot, tmp8, tmpf)
+        return st, ns, x, y, z
     q = align(p, 8)
-    if q + (24 if what == VECTOR3_STAMPED else 48) > size:
+    need = 24 if what == VECTOR3_STAMPED else 48
+    if what == TWIST_WITH_COVARIANCE:
+        need = 48 + COVARIANCE_BYTES
+    if q + need > size:
         return CORRUPT, ns, 0.0, 0.0, 0.0
     return (DECODED, ns, f64(b, d + q, tmp8, tmpf), f64(b, d + q + 8, tmp8, tmpf),
             f64(b, d + q + 16, tmp8, tmpf))
 
 
 @jit
-def decode(b, what):
+def decode_buffer(b, what, rot):
     """:func:`decode_at` of a whole buffer (one message, e.g. from a raw subscription)."""
     tmp8 = np.empty(8, dtype=np.uint8)
-    return decode_at(b, 0, b.shape[0], what, tmp8, tmp8.view(np.float64))
+    return decode_at(b, 0, b.shape[0], what, rot, tmp8, tmp8.view(np.float64))
+
+
+def heading_rotation(heading_deg: float) -> np.ndarray:
+    """
+    Return (cos, sin) of an odom frame's heading in degrees (east to its x axis, CCW).
+
+    Exact for multiples of 90 degrees, so that a heading of 0 leaves an Odometry's velocity
+    bit for bit as the pose's orientation makes it.
+    """
+    h = float(heading_deg) % 360.0
+    exact = {0.0: (1.0, 0.0), 90.0: (0.0, 1.0), 180.0: (-1.0, 0.0), 270.0: (0.0, -1.0)}
+    c, s = exact.get(h, (math.cos(math.radians(h)), math.sin(math.radians(h))))
+    return np.array([c, s])
+
+
+NO_ROTATION = heading_rotation(0.0)
+
+
+def decode(b: np.ndarray, what: int, rot: np.ndarray = NO_ROTATION):
+    """
+    Decode one message: (status, stamp ns, x, y, z) of :func:`decode_at` over all of ``b``.
+
+    ``rot``: :func:`heading_rotation` of ``odometry_heading`` (ODOMETRY only).
+    """
+    return decode_buffer(b, what, rot)
 
 
 # =========================================================================== encoding

@@ -17,12 +17,13 @@ from __future__ import annotations
 
 from typing import Callable
 
-from gyro_platform.bag.cdr import (CORRUPT, decode_at, DECODED, FOREIGN, NAVSATFIX,
-                                   put_platform, put_u32, put_u64, STAMPED_VECTOR, u16, u64)
+from gyro_platform.bag.cdr import (BAD_QUATERNION, CORRUPT, decode_at, DECODED, FOREIGN,
+                                   NAVSATFIX, NO_ROTATION, put_platform, put_u32, put_u64,
+                                   STAMPED_VECTOR, u16, u64)
 from gyro_platform.bag.data_section import (MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA,
                                             parse_channel, parse_schema, Records)
 from gyro_platform.bag.errors import BagReadError
-from gyro_platform.core.gate import ACCELERATION, FIX, OTHER, VELOCITY
+from gyro_platform.core.gate import ACCELERATION, BAD_ORIENTATION, FIX, OTHER, VELOCITY
 from gyro_platform.core.kernel.jit import jit, jit_inline
 import numpy as np
 
@@ -34,15 +35,17 @@ MAX_CHANNELS = 65536
 
 # =========================================================================== decoding
 @jit
-def decode_records(buf, op, off, length, count, chan_kind, chan_layout, ev_rec, ev_chan,
+def decode_records(buf, op, off, length, count, chan_kind, chan_layout, rot, ev_rec, ev_chan,
                    ev_log, ev_kind, ev_ns, ev_vals, ev_status):
     """
     Turn the Message records among records [0, count) into events; return their count.
 
     chan_kind[channel id]: SKIP (not read), OTHER (copied), VELOCITY, ACCELERATION, FIX;
-    chan_layout[channel id]: the :mod:`gyro_platform.bag.cdr` layout to decode.  Per event:
-    the record index, channel, log time, kind, and for the gate's inputs the stamp and the
-    values with the decode status.  A Message record too short for its header is CORRUPT.
+    chan_layout[channel id]: the :mod:`gyro_platform.bag.cdr` layout to decode, ``rot`` the
+    odom frame's heading rotation (ODOMETRY).  Per event: the record index, channel, log
+    time, kind, and for the gate's inputs the stamp and the values with the decode status.  A
+    Message record too short for its header is CORRUPT; an Odometry with a bad orientation
+    becomes a BAD_ORIENTATION event (values: the quaternion's norm), for the gate to count.
     """
     tmp8 = np.empty(8, dtype=np.uint8)
     tmpf = tmp8.view(np.float64)
@@ -65,7 +68,9 @@ def decode_records(buf, op, off, length, count, chan_kind, chan_layout, ev_rec, 
         ev_chan[n], ev_log[n], ev_kind[n], ev_status[n] = cid, u64(buf, o + 15), kind, DECODED
         if kind != OTHER:
             st, ns, x, y, z = decode_at(buf, o + MESSAGE_HEAD, length[r] - 22,
-                                        chan_layout[cid], tmp8, tmpf)
+                                        chan_layout[cid], rot, tmp8, tmpf)
+            if st == BAD_QUATERNION:
+                st, ev_kind[n] = DECODED, BAD_ORIENTATION
             ev_status[n], ev_ns[n] = st, ns
             ev_vals[n, 0], ev_vals[n, 1], ev_vals[n, 2] = x, y, z
         n += 1
@@ -89,10 +94,14 @@ class ChunkDecoder:
         Topic -> (gate kind VELOCITY / ACCELERATION / FIX, cdr layout) for the gate's
         inputs; other topics are copied (OTHER).
     fallback
-        Gate kind -> function(CDR bytes) -> (stamp ns, x, y, z) or None, for payloads in
-        another encapsulation (FOREIGN): rclpy's deserializer.
+        Gate kind -> function(CDR bytes) -> (status, stamp ns, x, y, z) or None, for payloads
+        in another encapsulation (FOREIGN): rclpy's deserializer
+        (:func:`gyro_platform.bag.foreign.foreign_decoder`).
     file
         For error messages.
+    rot
+        (cos, sin) of the odom frame's heading (:func:`gyro_platform.bag.cdr.heading_rotation`)
+        for an ODOMETRY layout.
 
     ``topic_of`` maps channel ids to topics; ``unknown_channel`` counts messages whose
     channel was never declared (not copied), ``undecodable`` counts per topic the gate inputs
@@ -102,8 +111,9 @@ class ChunkDecoder:
     """
 
     def __init__(self, kinds: dict[str, tuple[int, int]], fallback: dict[int, Callable],
-                 file: str):
+                 file: str, rot: np.ndarray = NO_ROTATION):
         self.kinds = kinds
+        self.rot = np.asarray(rot, dtype=np.float64)
         self.fallback = fallback
         self.file = file
         self.chan_kind = np.full(MAX_CHANNELS, SKIP, dtype=np.int8)
@@ -150,8 +160,8 @@ class ChunkDecoder:
         declared = self.chan_kind != SKIP
         self.unknown_channel += self._undeclared(buf, op, off, length, declared)
         ev.count = decode_records(buf, op, off, length, records.count, self.chan_kind,
-                                  self.chan_layout, ev.rec, ev.chan, ev.log, ev.kind, ev.ns,
-                                  ev.vals, ev.status)
+                                  self.chan_layout, self.rot, ev.rec, ev.chan, ev.log, ev.kind,
+                                  ev.ns, ev.vals, ev.status)
         for i in np.flatnonzero(ev.status[:ev.count] != DECODED):
             self._fix_up(ev, int(i), records.data)
         return ev
@@ -172,8 +182,10 @@ class ChunkDecoder:
             start = int(ev.off[r]) + MESSAGE_HEAD
             decoded = self.fallback[kind](data[start:start + int(ev.length[r]) - 22])
             if decoded is not None:
-                ev.ns[i], ev.vals[i] = decoded[0], decoded[1:]
+                status, ev.ns[i], ev.vals[i] = decoded[0], decoded[1], decoded[2:]
                 ev.status[i] = DECODED
+                if status == BAD_QUATERNION:
+                    ev.kind[i] = BAD_ORIENTATION
                 return
         ev.status[i] = CORRUPT
         topic = self.topic_of.get(int(ev.chan[i]), '?')

@@ -47,8 +47,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument('--scenario', default='ship', choices=SCENARIOS,
                    help='base motion (default: %(default)s)')
     p.add_argument('--bag', metavar='BAG', default=None,
-                   help='take the base motion from this bag instead (/base/velocity, '
-                        '/base/acceleration, /base/fix)')
+                   help='take the base motion from this bag instead (/base/velocity of any '
+                        'velocity type, /base/acceleration, /base/fix; an odometry is rotated '
+                        'with odometry_heading of --params)')
     p.add_argument('--duration', type=float, default=600.0,
                    help='scenario length, s (default: %(default)s)')
     p.add_argument('--rate', type=float, default=100.0,
@@ -146,9 +147,10 @@ def run(args) -> int:
         return _fail('give --workers N (N > 0) or --scheduler ADDRESS, not both')
     if args.batch_size < 1 or args.envelope_points < 2:
         return _fail('--batch-size must be >= 1 and --envelope-points >= 2')
-    params = {}
+    params, heading = {}, 0.0
     if args.params:
-        params = core_params(load_params_file(args.params))
+        values = load_params_file(args.params)
+        params, heading = core_params(values), values['odometry_heading']
     params['system'] = args.system or params.get('system') or (
         'physical_pendulum' if args.parameter == TUNING_RATIO else 'schuler_pendulum')
     made = _members(args, params)
@@ -156,7 +158,7 @@ def run(args) -> int:
         return _fail(made)
     members, x, x_label = made
     try:
-        motion = (bag_motion(args.bag) if args.bag else
+        motion = (bag_motion(args.bag, odometry_heading=heading) if args.bag else
                   scenario_motion(args.scenario, args.duration, args.rate))
     except ValueError as err:
         return _fail(str(err))

@@ -20,7 +20,11 @@ limits are the GATE_PARAMETERS of :mod:`gyro_platform.core.parameters`):
 * a sample the simulator cannot take (a pole, the Darboux trihedron at rest): counted as
   ``rejected_kinematics``, the state untouched;
 * a fix with status NO_FIX is ignored (``no_fix``); one not finite or beyond the latitude
-  limit is rejected (``rejected_fix``); a good one sets the position of the next sample.
+  limit is rejected (``rejected_fix``); a good one sets the position of the next sample;
+* a velocity that came as an Odometry whose pose orientation is not finite or not a unit
+  quaternion (event kind BAD_ORIENTATION, decoded so by :mod:`gyro_platform.bag.cdr`; its
+  value the quaternion's norm) is rejected (``rejected_orientation``) after the stamp check,
+  like a non-finite velocity: nothing else changes.
 
 Pairing: an acceleration pairs with the velocity of the same stamp.  Once any acceleration has
 been seen, a velocity is held until its acceleration arrives, or released unpaired (counted)
@@ -55,29 +59,33 @@ from gyro_platform.core.simulator import PlatformState
 from gyro_platform.core.systems import build_system
 import numpy as np
 
-# event kinds; FIX values are (latitude, longitude, NavSatStatus.status)
-OTHER, VELOCITY, ACCELERATION, FIX = 0, 1, 2, 3
+# event kinds; FIX values are (latitude, longitude, NavSatStatus.status); BAD_ORIENTATION: a
+# velocity message (Odometry) whose orientation is unusable, values (its norm, 0, 0)
+OTHER, VELOCITY, ACCELERATION, FIX, BAD_ORIENTATION = 0, 1, 2, 3, 4
 STATUS_NO_FIX = -1            # sensor_msgs/NavSatStatus.STATUS_NO_FIX: the fix is ignored
 NS_PER_S = 1_000_000_000
 ACCEL_BUFFER = 64             # accelerations waiting for their velocity
+# an Odometry orientation q is used when | |q| - 1 | <= this (then normalised), else the message
+# is a BAD_ORIENTATION event: the rule the decoders apply (gyro_platform.bag.cdr)
+QUATERNION_TOLERANCE = 1e-3
 
 COUNTERS = ('accepted', 'rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
             'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'rejected_kinematics',
             'gaps', 'resets', 'unpaired', 'late_acceleration', 'unmatched_acceleration',
-            'no_fix', 'rejected_stamp')
+            'no_fix', 'rejected_stamp', 'rejected_orientation')
 (K_ACCEPTED, K_NONFINITE, K_SPEED, K_ACCELERATION, K_BACKWARDS, K_DUPLICATE, K_FIX,
  K_KINEMATICS, K_GAPS, K_RESETS, K_UNPAIRED, K_LATE, K_UNMATCHED, K_NO_FIX,
- K_STAMP) = range(15)
+ K_STAMP, K_ORIENTATION) = range(16)
 STEP_WINDOW = 64     # the recent velocity steps the coarse nominal interval comes from
 REJECTIONS = ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
               'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'rejected_kinematics',
-              'rejected_stamp')
+              'rejected_stamp', 'rejected_orientation')
 
 # ---- why the last message was refused (or the simulation restarted): G_WHY codes
 (WHY_NONE, WHY_NONFINITE_VELOCITY, WHY_NONFINITE_ACCELERATION, WHY_SPEED,
  WHY_ACCELERATION) = range(5)
 WHY_BACKWARDS, WHY_DUPLICATE, WHY_FIX, WHY_KINEMATICS, WHY_LOOP, WHY_JUMP = range(5, 11)
-WHY_STAMP = 11
+WHY_STAMP, WHY_ORIENTATION = 11, 12
 
 # ---- integer state
 (G_HAS_LAST, G_LAST_NS, G_PAIRING, G_PENDING, G_P_NS, G_P_RESET, G_HAS_FIX, G_N_ACC,
@@ -245,8 +253,12 @@ def run_events(cfg_vec, mem, gi, gf, kind, ns, vals, count, final, st_event, st_
         kd = kind[i]
         s = ns[i]
         x, y, z = vals[i, 0], vals[i, 1], vals[i, 2]
-        if s < 0 and (kd == VELOCITY or kd == ACCELERATION or kd == FIX):
+        if s < 0 and (kd == VELOCITY or kd == ACCELERATION or kd == FIX
+                      or kd == BAD_ORIENTATION):
             _refuse(gi, gf, K_STAMP, WHY_STAMP, s, s / 1e9)    # before 1970: no bag holds it
+            continue
+        if kd == BAD_ORIENTATION:
+            _refuse(gi, gf, K_ORIENTATION, WHY_ORIENTATION, s, x)
             continue
         if kd == VELOCITY:
             if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
@@ -482,6 +494,8 @@ class Gate:
             WHY_BACKWARDS: f'velocity: stamp goes back {value:.6g} s (late or out of order)',
             WHY_DUPLICATE: 'velocity: duplicate stamp',
             WHY_STAMP: f'stamp {value:.9g} s is before 1970 (negative): no bag can hold it',
+            WHY_ORIENTATION: f'odometry: pose orientation has norm {value:.9g}, not a unit '
+                             f'quaternion within {QUATERNION_TOLERANCE:g} (or not finite)',
             WHY_FIX: f'fix: latitude {value!r} is not finite degrees within '
                      f'+/-{LATITUDE_LIMIT_DEG} (or the longitude is not finite)',
             WHY_LOOP: f'time jumped back {value:.6g} s (> reset_threshold '

@@ -32,6 +32,7 @@ REJECTION_REASONS = {
     'rejected_fix': 'fix not finite or beyond the latitude limit',
     'rejected_kinematics': 'the simulator cannot take it (see last_rejection)',
     'rejected_stamp': 'stamp before 1970',
+    'rejected_orientation': 'odometry orientation not a unit quaternion',
 }
 assert tuple(REJECTION_REASONS) == REJECTIONS
 
@@ -128,10 +129,11 @@ def to_message(s: DiagnosticsSnapshot, stamp) -> DiagnosticArray:
     Keys (values are strings): input_rate_hz, received, every gate counter (accepted,
     rejected_nonfinite, rejected_speed, rejected_acceleration, rejected_backwards,
     rejected_duplicate, rejected_fix, rejected_kinematics, gaps, resets, unpaired,
-    late_acceleration, unmatched_acceleration, no_fix, rejected_stamp, missing_estimated: the
-    samples lost before the node, from the stamps), rejected_total, published, step_errors,
-    integration_step_s, substeps, quaternion_norm_error, last_sample_time_s, last_rejection,
-    and, when recording, bag_path, recorded, record_dropped; then ``extra`` (the node adds
+    late_acceleration, unmatched_acceleration, no_fix, rejected_stamp, rejected_orientation,
+    missing_estimated: the samples lost before the node, from the stamps), rejected_total,
+    published, step_errors, integration_step_s, substeps, quaternion_norm_error,
+    last_sample_time_s, last_rejection, and, when recording, bag_path, recorded,
+    record_dropped; then ``extra`` (the node adds
     velocity_publishers, acceleration_publishers, fix_publishers: writers matched by its
     subscriptions).
     """

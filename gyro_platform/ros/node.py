@@ -8,8 +8,11 @@ kernels the replay uses; outputs are published as the CDR bytes the replay write
 recording of the node and a replay of its inputs hold the same bytes.
 
 Subscriptions (relative names, sensor-data QoS: best effort, volatile, depth ``input_depth``)
-    ``base/velocity`` TwistStamped, ``base/acceleration`` AccelStamped (optional),
-    ``base/fix`` NavSatFix (optional; fixes with status NO_FIX are ignored, UNKNOWN used).
+    ``base/velocity`` of the type ``velocity_input`` says: TwistStamped or
+    TwistWithCovarianceStamped (ENU), or nav_msgs/Odometry (its twist rotated into ENU by
+    the pose orientation and ``odometry_heading``; see :mod:`gyro_platform.bag.cdr`);
+    ``base/acceleration`` AccelStamped (optional), ``base/fix`` NavSatFix (optional; fixes
+    with status NO_FIX are ignored, UNKNOWN used).
 Publications (reliable, depth 10), one of each per accepted velocity sample, carrying that
 sample's own stamp
     ``platform/orientation`` and ``platform/error`` QuaternionStamped, ``platform/tilt``
@@ -27,22 +30,23 @@ import argparse
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped
-from gyro_platform.bag.cdr import (decode, DECODED, FOREIGN, NAVSATFIX, PlatformEncoder,
-                                   STAMPED_VECTOR)
+from geometry_msgs.msg import AccelStamped, QuaternionStamped, Vector3Stamped
+from gyro_platform.bag.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN, heading_rotation,
+                                   PlatformEncoder, STAMPED_VECTOR)
+from gyro_platform.bag.inputs import foreign_decoder, INPUT_LAYOUTS
+from gyro_platform.bag.schemas import message_class
 from gyro_platform.config import core_params, gate_values, NODE_BY_NAME, NODE_NAME
-from gyro_platform.core.gate import ACCELERATION, FIX, Gate, VELOCITY
+from gyro_platform.core.gate import ACCELERATION, BAD_ORIENTATION, FIX, Gate, VELOCITY
 from gyro_platform.core.kernel.layout import O_H, O_N, O_NORM, OUT_SIZE
 from gyro_platform.core.parameters import ParameterError
 from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
-from gyro_platform.ros.messages import stamp_to_nanoseconds
 from gyro_platform.ros.params import declare_node_parameters, unknown_overrides
 from gyro_platform.ros.process import run_process, spin
 from gyro_platform.ros.recording import NodeRecording
 from gyro_platform.topics import (ACCELERATION_TOPIC, ACCELERATION_TYPE, DIAGNOSTICS_TOPIC,
                                   DIAGNOSTICS_TYPE, FIX_TOPIC, FIX_TYPE, OUTPUT_QOS,
-                                  PLATFORM_TOPICS, PLATFORM_TYPES, VELOCITY_TOPIC,
-                                  VELOCITY_TYPE)
+                                  PLATFORM_TOPICS, PLATFORM_TYPES, VELOCITY_INPUTS,
+                                  VELOCITY_TOPIC)
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -50,7 +54,6 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import NavSatFix
 
 OUTPUT_QOS_PROFILE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=OUTPUT_QOS['depth'],
@@ -58,7 +61,6 @@ OUTPUT_QOS_PROFILE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=OUTPUT_QO
                                 durability=DurabilityPolicy.VOLATILE)
 FLUSH_PERIOD_S = 1.0
 LOG_THROTTLE_S = 2.0
-_MESSAGE_CLASSES = {VELOCITY: TwistStamped, ACCELERATION: AccelStamped, FIX: NavSatFix}
 _PLATFORM_CLASSES = (QuaternionStamped, QuaternionStamped, Vector3Stamped)
 
 
@@ -67,19 +69,6 @@ def input_qos(depth: int) -> QoSProfile:
     p = qos_profile_sensor_data
     return QoSProfile(history=p.history, depth=int(depth), reliability=p.reliability,
                       durability=p.durability)
-
-
-def _foreign(kind: int, data: bytes):
-    """(stamp ns, x, y, z) of a message in another CDR encapsulation, via rclpy; or None."""
-    try:
-        m = deserialize_message(data, _MESSAGE_CLASSES[kind])
-    except Exception:  # noqa: BLE001 - rclpy raises bare RuntimeError-likes
-        return None
-    ns = stamp_to_nanoseconds(m.header.stamp)
-    if kind == FIX:
-        return ns, m.latitude, m.longitude, float(m.status.status)
-    v = (m.twist if kind == VELOCITY else m.accel).linear
-    return ns, v.x, v.y, v.z
 
 
 class GyroPlatformNode(Node):
@@ -96,6 +85,14 @@ class GyroPlatformNode(Node):
         _warm_up(core_params(self.values), gate_values(self.values))
         self.frame_id = self.values['frame_id']
         self.encoder = PlatformEncoder(self.frame_id)
+        # base/velocity: the type velocity_input names; each input: (layout, rclpy fallback)
+        self.velocity_type = VELOCITY_INPUTS[self.values['velocity_input']]
+        self.rot = heading_rotation(self.values['odometry_heading'])
+        types = {VELOCITY: self.velocity_type, ACCELERATION: ACCELERATION_TYPE, FIX: FIX_TYPE}
+        self._decoding = {}
+        for kind, msg_type in types.items():
+            layout = INPUT_LAYOUTS[kind][msg_type]
+            self._decoding[kind] = (layout, foreign_decoder(msg_type, layout, self.rot))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         # Subscriber counts kept by the matched events: no middleware call per message.
@@ -110,7 +107,8 @@ class GyroPlatformNode(Node):
                                                      OUTPUT_QOS_PROFILE)
         in_qos = input_qos(self.values['input_depth'])
         self.sub_velocity = self.create_subscription(
-            TwistStamped, VELOCITY_TOPIC, self._on_velocity, in_qos, raw=True)
+            message_class(self.velocity_type), VELOCITY_TOPIC, self._on_velocity, in_qos,
+            raw=True)
         self.sub_acceleration = self.create_subscription(
             AccelStamped, ACCELERATION_TOPIC, self._on_acceleration, in_qos, raw=True)
         self.sub_fix = self.create_subscription(NavSatFix, FIX_TOPIC, self._on_fix, in_qos,
@@ -143,12 +141,14 @@ class GyroPlatformNode(Node):
             self.create_timer(FLUSH_PERIOD_S, self.recording.flush, clock=steady)
         self.get_logger().info(
             f"system {self.values['system']} in the {self.values['reference_trihedron']} "
-            f'trihedron; listening on {self.sub_velocity.topic_name}')
+            f'trihedron; listening on {self.sub_velocity.topic_name} ({self.velocity_type}'
+            + (f", odometry_heading {self.values['odometry_heading']:g} deg)"
+               if self.values['velocity_input'] == 'odometry' else ')'))
 
     # ------------------------------------------------------------------ set-up helpers
     def _open_recording(self, in_qos: QoSProfile) -> NodeRecording:
         topics = [
-            (self.sub_velocity.topic_name, VELOCITY_TYPE, in_qos),
+            (self.sub_velocity.topic_name, self.velocity_type, in_qos),
             (self.sub_acceleration.topic_name, ACCELERATION_TYPE, in_qos),
             (self.sub_fix.topic_name, FIX_TYPE, in_qos),
             *((pub.topic_name, msg_type, OUTPUT_QOS_PROFILE)
@@ -187,23 +187,24 @@ class GyroPlatformNode(Node):
 
     def _on_velocity(self, data: bytes) -> None:
         self.received += 1
-        self._take(VELOCITY, data, STAMPED_VECTOR)
+        self._take(VELOCITY, data)
 
     def _on_acceleration(self, data: bytes) -> None:
-        self._take(ACCELERATION, data, STAMPED_VECTOR)
+        self._take(ACCELERATION, data)
 
     def _on_fix(self, data: bytes) -> None:
-        self._take(FIX, data, NAVSATFIX)
+        self._take(FIX, data)
 
-    def _take(self, kind: int, data: bytes, layout: int) -> None:
+    def _take(self, kind: int, data: bytes) -> None:
         if self.recording is not None:
             self._record(self._input_names[kind], data)
-        status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout)
+        layout, foreign = self._decoding[kind]
+        status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout, self.rot)
         if status == FOREIGN:
-            decoded = _foreign(kind, data)
-            status = DECODED if decoded is not None else status
-            if decoded is not None:
-                ns, x, y, z = decoded
+            status, ns, x, y, z = foreign(data) or (status, ns, x, y, z)
+        if status == BAD_QUATERNION:    # an Odometry with an unusable orientation: the gate
+            kind = BAD_ORIENTATION      # counts it (rejected_orientation)
+            status = DECODED
         if status != DECODED:
             self.undecodable += 1
             self.get_logger().warning(f'a message that does not decode ({len(data)} bytes) '

@@ -14,7 +14,9 @@ time, with stamps as int nanoseconds:
   ``reset=True`` (the simulation restarts);
 * a step forward longer than ``max_gap``: accepted with ``gap=True``;
 * a fix with status NO_FIX (-1): ignored (counted); not finite or beyond the latitude limit:
-  rejected.
+  rejected;
+* a velocity message whose orientation is unusable (an Odometry the decoder refused): after the
+  stamp check, rejected (``rejected_orientation``), nothing else changes.
 
 Pairing: an acceleration pairs with the velocity of the same stamp.  Once any acceleration has
 been seen, a velocity is held until its acceleration arrives, or until a newer velocity
@@ -33,7 +35,7 @@ ACCEL_BUFFER = 64
 COUNTER_KEYS = ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
                 'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'gaps', 'resets',
                 'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix',
-                'rejected_stamp')
+                'rejected_stamp', 'rejected_orientation')
 STEP_WINDOW = 64     # the recent velocity steps the coarse nominal comes from
 
 
@@ -191,6 +193,12 @@ class InputGate:
             self._accels.popitem(last=False)
             self.counters['unmatched_acceleration'] += 1
         return []
+
+    def bad_orientation(self, ns: int) -> list[Sample]:
+        """Take a velocity message whose pose orientation is not a unit quaternion."""
+        if ns < 0:
+            return self._reject('rejected_stamp')
+        return self._reject('rejected_orientation')
 
     def fix(self, ns: int, latitude: float, longitude: float, status: int) -> list[Sample]:
         """Take a position fix in degrees; it applies to the next velocity sample released."""

@@ -34,6 +34,9 @@ class SimulationPipeline:
     def acceleration(self, ns, a):
         return self._run(self.gate.acceleration(ns, a))
 
+    def bad_orientation(self, ns):
+        return self._run(self.gate.bad_orientation(ns))
+
     def fix(self, ns, latitude, longitude, status):
         return self._run(self.gate.fix(ns, latitude, longitude, status))
 
