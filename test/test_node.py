@@ -239,6 +239,7 @@ def test_bad_input_is_rejected_counted_and_state_stays_sane(launch, io, ros):
     (('-p', 'system:=pendulum'), 'system'),
     (('-p', 'pendulosity:=-1.0'), 'pendulosity'),
     (('-p', 'reset_threshold:=0.0'), 'reset_threshold'),
+    (('-p', 'velocity_input:=imu'), 'velocity_input'),
 ])
 def test_invalid_parameter_exits_nonzero_with_one_line(launch, args, name):
     node = launch('gyro_platform_node', '--ros-args', *args)

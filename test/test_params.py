@@ -114,6 +114,8 @@ def test_integer_for_float_parameter_is_accepted(context):
     (('-p', 'max_speed:=fast'), 'max_speed'),
     (('-p', 'initial_error:=[0.0, 1.0]'), 'initial_error'),
     (('-p', 'pendulosity:=-1.0'), 'pendulosity'),  # the core's cross-check (not a range)
+    (('-p', 'velocity_input:=imu'), 'velocity_input'),
+    (('-p', 'odometry_heading:=400.0'), 'odometry_heading'),
 ])
 def test_invalid_parameter_raises_one_line_naming_it(context, args, name):
     with pytest.raises(ParameterError) as err:
@@ -136,6 +138,28 @@ def test_read_only_parameters_refuse_changes_frame_id_accepts(context):
         assert node.frame_id == 'map'
     finally:
         node.destroy_node()
+
+
+def test_velocity_input_picks_the_subscription_type_and_is_read_only(context):
+    from geometry_msgs.msg import TwistStamped, TwistWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+    for value, cls in (('twist', TwistStamped),
+                       ('twist_with_covariance', TwistWithCovarianceStamped),
+                       ('odometry', Odometry)):
+        args = ('-p', f'velocity_input:={value}', '-p', 'odometry_heading:=90')
+        node = make_node(context, *args)
+        try:
+            assert node.sub_velocity.msg_type is cls
+            assert node.values['velocity_input'] == value
+            assert node.values['odometry_heading'] == 90.0
+            np.testing.assert_array_equal(node.rot, [0.0, 1.0])     # exact: north
+            assert descriptor(NODE_BY_NAME['velocity_input']).read_only
+            assert descriptor(NODE_BY_NAME['odometry_heading']).read_only
+            result = node.set_parameters([rclpy.Parameter('velocity_input', value='twist')])[0]
+            assert not result.successful
+            assert node.get_parameter('velocity_input').value == value
+        finally:
+            node.destroy_node()
 
 
 def test_unknown_parameter_is_reported(context):

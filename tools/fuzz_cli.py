@@ -81,7 +81,8 @@ PREFIX = 'gyro-platform: error:'
 MENTIONS = ('skipped', 'dropped', 'ignored', 'undeclared', 'unknown channel', 'lost',
             'not copied', 'damaged', 'discarded')
 VELOCITY_REJECTIONS = ('rejected_speed', 'rejected_backwards', 'rejected_duplicate',
-                       'rejected_nonfinite', 'rejected_kinematics', 'rejected_stamp')
+                       'rejected_nonfinite', 'rejected_kinematics', 'rejected_stamp',
+                       'rejected_orientation')
 
 
 def child_env() -> dict:

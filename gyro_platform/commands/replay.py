@@ -10,14 +10,17 @@ def add_parser(subparsers) -> None:
         'replay', help='simulate the platform over a recorded base motion',
         description='Read base motion from a bag, run the simulator through the same input '
                     'gate as the live node, and write an output bag with the input topics '
-                    'plus /platform/orientation, /platform/error and /platform/tilt.')
+                    'plus /platform/orientation, /platform/error and /platform/tilt.  The type '
+                    'of each input topic is detected from the bag; an odometry is rotated '
+                    'into ENU with odometry_heading of --params.')
     p.add_argument('input', metavar='INPUT', help='input bag folder or .mcap file')
     p.add_argument('-o', '--output', required=True, metavar='OUTPUT',
                    help='output bag folder to create (must not exist)')
     p.add_argument('--params', metavar='FILE',
                    help='ROS parameters file (<node>: {ros__parameters: {...}} or /**:)')
     p.add_argument('--velocity-topic', default='/base/velocity',
-                   help='TwistStamped input topic (default: %(default)s)')
+                   help='velocity input topic: TwistStamped, TwistWithCovarianceStamped or '
+                        'nav_msgs/Odometry, the type read from the bag (default: %(default)s)')
     p.add_argument('--acceleration-topic', default='/base/acceleration',
                    help='AccelStamped input topic (default: %(default)s)')
     p.add_argument('--fix-topic', default='/base/fix',
