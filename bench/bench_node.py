@@ -66,7 +66,7 @@ def bench_env(domain_id: int) -> dict:
                PYTHONUNBUFFERED='1')
     env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     if BOOTSTRAP_GUARD in env and not env.get('LD_LIBRARY_PATH'):
-        del env[BOOTSTRAP_GUARD]  # ROS_ON_WHEELS.md §1.1: keep or drop both together
+        del env[BOOTSTRAP_GUARD]  # the wheels' rule: keep or drop both together
     return env
 
 

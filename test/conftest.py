@@ -10,7 +10,7 @@ Shared fixtures for the cross-process ROS tests.
   every process still running at teardown gets SIGINT, then SIGKILL after 10 s.
 * :func:`wait_for`: poll a condition until it holds or a timeout expires (no bare sleeps).
 
-Environment rule (ROS_ON_WHEELS.md §1.1): the wheels' bootstrap guard
+Environment rule of the PyPI ROS wheels: their bootstrap guard
 ``_ROS_WHEELS_BOOTSTRAP_COMPLETE`` and ``LD_LIBRARY_PATH`` are kept or dropped together.
 """
 from __future__ import annotations

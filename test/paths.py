@@ -100,6 +100,6 @@ def inertial_motion(path, t: float, earth_rate: float, h: float):
 
 
 def darboux_rate(path, t: float, earth_rate: float, h: float) -> float:
-    """r0 of the Darboux trihedron, n1·(V×W)/v² (EQUATIONS.md §6), from the inertial motion."""
+    """r0 of the Darboux trihedron, n1·(V×W)/v² (physics.md §3.2), from the inertial motion."""
     n1, dn1, ddn1 = inertial_motion(path, t, earth_rate, h)
     return float(n1 @ np.cross(dn1, ddn1) / (dn1 @ dn1))

@@ -11,7 +11,7 @@ from rclpy.qos import qos_profile_sensor_data, QoSProfile
 from rclpy.serialization import serialize_message
 import yaml
 
-# ROS_ON_WHEELS.md §2.1 item 8: the exact key set of metadata.yaml version 9.
+# The exact key set of rosbag2's metadata.yaml version 9 (rosbag2 Jazzy).
 METADATA_KEYS = ['version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
                  'topics_with_message_count', 'compression_format', 'compression_mode',
                  'relative_file_paths', 'files', 'custom_data', 'ros_distro']

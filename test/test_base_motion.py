@@ -9,7 +9,7 @@ Offline, for every scenario:
 * the positions (the fixes base_motion publishes) are the integral of the velocity on the
   sphere, phi' = v_n / R, L' = v_e / (R cos phi): compared with an independent DOP853
   integration (rtol 1e-12) over 20 min, to 1e-8 deg (about 1 mm);
-* schuler_circulation is Zhbanov §5 (EQUATIONS.md §8.6): n1 = (rho cos q, rho sin q,
+* schuler_circulation is Zhbanov §5 (docs/physics.md §5.3): n1 = (rho cos q, rho sin q,
   sqrt(1 - rho^2)) in the axes xi eta zeta (eta polar, zeta through the centre on the
   equator, xi = eta x zeta), q = nu t + q0, nu = sqrt(g / R); position to 1e-12 (unit
   vector), velocity and acceleration against 8th-order differences of that n1(t) (test/paths.py,

@@ -34,7 +34,7 @@ def test_matrices_are_left_and_right_multiplication():
 
 
 def test_direction_cosines_match_scipy_convention():
-    """EQUATIONS.md §1: A = Rotation.from_quat([l1, l2, l3, l0]).as_matrix().T."""
+    """docs/physics.md §2.2: A = Rotation.from_quat([l1, l2, l3, l0]).as_matrix().T."""
     for _ in range(10):
         q = random_unit()
         expected = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix().T

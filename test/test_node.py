@@ -239,6 +239,7 @@ def test_bad_input_is_rejected_counted_and_state_stays_sane(launch, io, ros):
     (('-p', 'system:=pendulum'), 'system'),
     (('-p', 'pendulosity:=-1.0'), 'pendulosity'),
     (('-p', 'reset_threshold:=0.0'), 'reset_threshold'),
+    (('-p', 'velocity_input:=imu'), 'velocity_input'),
 ])
 def test_invalid_parameter_exits_nonzero_with_one_line(launch, args, name):
     node = launch('gyro_platform_node', '--ros-args', *args)
@@ -274,13 +275,21 @@ def test_sim_time_outputs_carry_input_stamps_and_diagnostics_tick(launch, io, ro
 
 
 def test_sigterm_closes_recording_with_inputs_and_outputs(launch, io, ros, tmp_path):
+    """
+    SIGTERM while recording: a finished bag with every input and output, /tf too.
+
+    And the node talks: its start lines, a status line every status_period, a summary at
+    the end.
+    """
     bag = tmp_path / 'rec'
     node = launch('gyro_platform_node', '--ros-args', '-p', 'record:=true',
-                  '-p', f'bag_path:={bag}')
+                  '-p', f'bag_path:={bag}', '-p', 'status_period:=0.2')
     io.wait_matched(node)
     for k in paced(ros, range(40)):
         io.send_velocity(k * 0.01, [1.0, 2.0, 0.0])
     io.wait_outputs(40)
+    wait_for(lambda: '40 accepted, 0 rejected; tilt' in node.stderr(), 10.0,
+             'a status line with the 40 samples')
     assert node.stop(signal.SIGTERM) == 0, node.logs()
     with open(bag / 'metadata.yaml') as f:
         info = yaml.safe_load(f)['rosbag2_bagfile_information']
@@ -288,8 +297,16 @@ def test_sigterm_closes_recording_with_inputs_and_outputs(launch, io, ros, tmp_p
               for t in info['topics_with_message_count']}
     assert counts['/base/velocity'] == 40
     assert counts['/platform/orientation'] == counts['/platform/error'] == 40
-    assert counts['/platform/tilt'] == 40
+    assert counts['/platform/tilt'] == counts['/platform/imu'] == counts['/tf'] == 40
     assert (bag / 'rec_0.mcap').stat().st_size > 0
+    logs = node.stderr()
+    for line in ('system schuler_pendulum in the azimuth_free trihedron',
+                 'inputs: /base/velocity (geometry_msgs/msg/TwistStamped)',
+                 '/platform/imu', f'recording into {bag}', 'waiting for samples on',
+                 'waiting for the first sample',
+                 '40 velocity message(s) received, 40 sample(s) simulated',
+                 f'bag {bag}: '):
+        assert line in logs, f'{line!r} not in the logs\n{logs}'
 
 
 def test_unwritable_bag_path_is_an_error_but_node_keeps_publishing(launch, io, ros, tmp_path):

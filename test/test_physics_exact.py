@@ -1,5 +1,5 @@
 """
-The papers' exact and particular solutions as oracles (EQUATIONS.md §9).
+The papers' exact and particular solutions as oracles (docs/physics.md §5.2-5.3).
 
 Each dynamics case runs at two step sizes.  Where the oracle is exactly representable (λ ≡ 1) both
 runs must hit it to round-off; where the run has truncation error, the error ratio shows order 4.
@@ -106,7 +106,7 @@ def test_darboux_relative_equilibrium_kappa_rate_is_plus_r0(max_step):
     §9 row 2: the Schuler pendulum relative to the Darboux trihedron, with κ' = +r0.
 
     There it is λ = (cos κ/2, 0, 0, -sin κ/2) with κ' = +r0.  The paper prints κ' = -r0 (C§6, C§7);
-    EQUATIONS.md says that is wrong, and this test shows it: -r0 misses by O(1).
+    that is wrong (docs/physics.md §7), and this test shows it: -r0 misses by O(1).
 
     Oracle: κ(t) = ∫ r0 dt with r0 = Ω + v_e tan φ / R (heading rate plus the geographic
     rate, non-rotating sphere) integrated by scipy's DOP853 at rtol 1e-12, independently of the
@@ -273,7 +273,7 @@ def _zhbanov_n0_path(a_len, b_len, beta_amp, beta_freq):
 @pytest.mark.parametrize('system', ['schuler_pendulum', 'instrument_vertical'])
 def test_zhbanov_n0_class_is_exact(system):
     """
-    Z§2 (EQUATIONS.md §8.3): for the base motion n1 = μ + l/2, exactly n = n1 - l.
+    Z§2 (docs/physics.md §5.3, row 7): for the base motion n1 = μ + l/2, exactly n = n1 - l.
 
     n is the instrument vertical, whatever the turning of n1 about l.  Non-rotating sphere, |l|
     from 0.012 to 0.020, two Schuler periods, samples every 2 s.  Tolerance 1e-10 on |n_sim -
@@ -318,7 +318,7 @@ def test_zhbanov_n0_class_is_exact(system):
 @pytest.mark.parametrize('trihedron', ['darboux', 'azimuth_free'])
 def test_zhbanov_schuler_circulation_mirror_image(system, trihedron):
     """
-    Z§5 (EQUATIONS.md §8.6): the instrument vertical is the mirror image of the normal.
+    Z§5 (docs/physics.md §5.3): the instrument vertical is the mirror image of the normal.
 
     The base circulates about a point of the equator with the Schuler period on the rotating Earth;
     the instrument vertical is the mirror image of the normal in the equatorial plane, n = (ρ cos

@@ -70,7 +70,7 @@ def test_reference_trihedron_changes_no_physical_output(system):
 @pytest.mark.parametrize('trihedron', ['azimuth_free', 'darboux', 'geographic'])
 def test_norm_error_stays_below_1e_12_over_24_hours(trihedron):
     """
-    EQUATIONS.md §5 note 5: with the projection, ||λ| - 1| ≤ 1e-12 over 24 h.
+    docs/physics.md §6.3: with the projection, ||λ| - 1| ≤ 1e-12 over 24 h.
 
     Unstabilised, C(4.10)'s norm error grows like exp(√(2χ) t) in the Darboux trihedron.  With the
     projection after each step, ||λ| - 1| ≤ 1e-12 over 24 h of an aircraft-like manoeuvre (samples
@@ -94,7 +94,7 @@ def test_norm_error_stays_below_1e_12_over_24_hours(trihedron):
 
 def test_unstabilised_second_order_form_drifts_in_darboux_trihedron():
     """
-    The finding of EQUATIONS.md §5 note 5, reproduced.
+    The finding of docs/physics.md §6.3, reproduced.
 
     Without the projection the norm error of C(4.10) grows in the Darboux trihedron (χ = r0²/4 > 0)
     far beyond the stabilised one.

@@ -1,4 +1,4 @@
-"""The heavy symmetric (Lagrange) top, C§5 (EQUATIONS.md §7.2, §9 row 6)."""
+"""The heavy symmetric (Lagrange) top, C§5 (docs/physics.md §4.6, §5.3 row 6)."""
 import math
 
 from gyro_platform import Simulator
@@ -37,7 +37,7 @@ def first_integral(lam, dlam):
 
 
 def nutation_period():
-    """Period of u = cos θ from u'² = (1-u²)(e0 + βu) - (b - a'u)² (EQUATIONS.md §9 row 6)."""
+    """Period of u = cos θ from u'² = (1-u²)(e0 + βu) - (b - a'u)² (docs/physics.md §5.3 row 6)."""
     sim = reference.Simulator({**PARAMS, 'max_step': 0.01})
     y0 = initial_state(sim)
     lam, dlam = y0[:4], y0[4:8]

@@ -28,7 +28,7 @@ def test_cli_replay_of_a_rosbags_bag(foreign_bag, tmp_path, capsys):
     info = BagReader(out).info()
     assert {k: v.count for k, v in info.topics.items()} == {
         '/base/velocity': N, '/base/acceleration': N, '/platform/orientation': N,
-        '/platform/error': N, '/platform/tilt': N}
+        '/platform/error': N, '/platform/tilt': N, '/platform/imu': N, '/tf': N}
     # readable by rosbags from the bag's own schemas; log time = the sample's stamp
     with AnyReader([out], default_typestore=get_typestore(Stores.EMPTY)) as reader:
         tilt = [(t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()

@@ -19,10 +19,10 @@ import os
 from gyro_platform.bag.errors import BagReadError
 from gyro_platform.bag.writer import BagExistsError
 from gyro_platform.budget import Budget, error_budget
-from gyro_platform.campaign import bag_motion, scenario_motion
-from gyro_platform.commands.sweep import BAGS, fresh_directory, tilt_unit
+from gyro_platform.commands.motion import add_motion_arguments, motion_of
+from gyro_platform.commands.sweep import BAGS, fresh_directory
 from gyro_platform.config import core_params, load_params_file
-from gyro_platform.core.scenarios import SCENARIOS
+from gyro_platform.units import tilt_unit
 import numpy as np
 
 STATISTICS = ('tilt_max', 'tilt_rms', 'azimuth_max', 'azimuth_rms')
@@ -39,14 +39,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     'all-sources run; write budget.csv and a stacked plot budget.png.')
     p.add_argument('--params', metavar='FILE', required=True,
                    help='ROS parameters file with the system and its error sources')
-    p.add_argument('--scenario', default='ship', choices=SCENARIOS,
-                   help='base motion (default: %(default)s)')
-    p.add_argument('--bag', metavar='BAG', default=None,
-                   help='take the base motion from this bag instead')
-    p.add_argument('--duration', type=float, default=3600.0,
-                   help='scenario length, s (default: %(default)s)')
-    p.add_argument('--rate', type=float, default=10.0,
-                   help='scenario sample rate, Hz (default: %(default)s)')
+    add_motion_arguments(p, duration=3600.0, rate=10.0)
     p.add_argument('-o', '--output', metavar='DIR', default=None,
                    help=f'new folder for budget.csv and budget.png (default: a new '
                         f'{BAGS}/budget_<time>)')
@@ -56,10 +49,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     """Run the budget of ``args``; print the table; write the csv and the plot."""
-    params = core_params(load_params_file(args.params))
+    values = load_params_file(args.params)
+    params = core_params(values)
     try:
-        motion = bag_motion(args.bag) if args.bag else scenario_motion(
-            args.scenario, args.duration, args.rate)
+        motion = motion_of(args, values['odometry_heading'])
     except ValueError as err:                   # a bad bag or scenario length: one line
         raise BagReadError(str(err)) from None
     if args.output is not None and os.path.lexists(args.output):

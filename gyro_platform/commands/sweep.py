@@ -14,23 +14,21 @@ printed for up to :data:`TABLE_ROWS` members; all of them are in ``summary.csv``
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
 
-from gyro_platform.campaign import (bag_motion, CampaignMismatchError, DEFAULT_BATCH_SIZE,
-                                    DEFAULT_ENVELOPE_POINTS, Members, run_campaign,
-                                    scenario_motion)
+from gyro_platform.campaign import (CampaignMismatchError, DEFAULT_BATCH_SIZE,
+                                    DEFAULT_ENVELOPE_POINTS, Members, run_campaign)
+from gyro_platform.commands.motion import add_motion_arguments, motion_of, motion_title
 from gyro_platform.config import core_params, load_params_file
 from gyro_platform.core.campaign import PERCENTILE_ERROR
 from gyro_platform.core.parameters import ParameterError
-from gyro_platform.core.scenarios import SCENARIOS
+from gyro_platform.units import tilt_unit
 import numpy as np
 
 TUNING_RATIO = 'tuning_ratio'
 TABLE_ROWS = 50
-ARCSEC = math.pi / (180 * 3600)  # rad
 BAGS = 'bags'
 
 
@@ -44,15 +42,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     'tuning_ratio = I1/(lm R) of a physical pendulum). Runs in this process, '
                     'on --workers N local processes or on a Dask --scheduler, and writes a '
                     'campaign directory with its plots.')
-    p.add_argument('--scenario', default='ship', choices=SCENARIOS,
-                   help='base motion (default: %(default)s)')
-    p.add_argument('--bag', metavar='BAG', default=None,
-                   help='take the base motion from this bag instead (/base/velocity, '
-                        '/base/acceleration, /base/fix)')
-    p.add_argument('--duration', type=float, default=600.0,
-                   help='scenario length, s (default: %(default)s)')
-    p.add_argument('--rate', type=float, default=100.0,
-                   help='scenario sample rate, Hz (default: %(default)s)')
+    add_motion_arguments(p, duration=600.0, rate=100.0)
     p.add_argument('--system', default=None,
                    help='system (default: schuler_pendulum; physical_pendulum for tuning_ratio)')
     p.add_argument('--params', metavar='FILE', help='ROS parameters file for the base parameters')
@@ -102,15 +92,6 @@ def fresh_directory(parent: str = BAGS, prefix: str = 'sweep') -> str:
             path = f'{base}_{n}'
 
 
-def tilt_unit(largest: float) -> tuple[str, float]:
-    """Return (unit name, radians per unit) that suits angles up to ``largest`` rad."""
-    if largest < 60 * ARCSEC:
-        return 'arcsec', ARCSEC
-    if largest < math.radians(1.0):
-        return 'arcmin', 60 * ARCSEC
-    return 'deg', math.radians(1.0)
-
-
 def _members(args, params) -> tuple[Members, np.ndarray, str] | str:
     """Return the members, the x value of each and its label; or an error message."""
     radius = params.get('earth_radius', 6_371_000.0)
@@ -140,15 +121,14 @@ def run(args) -> int:
         return _fail('give exactly one of --monte-carlo M or --parameter NAME --values ...')
     if args.parameter is not None and args.values is None:
         return _fail('--parameter needs --values START STOP COUNT')
-    if not (args.duration > 0 and args.rate > 0 and math.isfinite(args.duration * args.rate)):
-        return _fail('--duration and --rate must be positive')
     if args.workers < 0 or (args.workers and args.scheduler):
         return _fail('give --workers N (N > 0) or --scheduler ADDRESS, not both')
     if args.batch_size < 1 or args.envelope_points < 2:
         return _fail('--batch-size must be >= 1 and --envelope-points >= 2')
-    params = {}
+    params, heading = {}, 0.0
     if args.params:
-        params = core_params(load_params_file(args.params))
+        values = load_params_file(args.params)
+        params, heading = core_params(values), values['odometry_heading']
     params['system'] = args.system or params.get('system') or (
         'physical_pendulum' if args.parameter == TUNING_RATIO else 'schuler_pendulum')
     made = _members(args, params)
@@ -156,8 +136,7 @@ def run(args) -> int:
         return _fail(made)
     members, x, x_label = made
     try:
-        motion = (bag_motion(args.bag) if args.bag else
-                  scenario_motion(args.scenario, args.duration, args.rate))
+        motion = motion_of(args, heading)
     except ValueError as err:
         return _fail(str(err))
     output = args.output or fresh_directory()
@@ -173,9 +152,7 @@ def run(args) -> int:
              f'scheduler {args.scheduler}' if args.scheduler else 'this process')
     print(f'campaign: {output} ({result.batches_run} batches run on {where}, '
           f'{result.batches_skipped} already done, {result.wall_s:.1f} s)')
-    title = (f'{os.path.basename(args.bag)}' if args.bag else
-             f'{args.scenario}, {args.duration:g} s at {args.rate:g} Hz') + \
-        f', {len(members)} platforms'
+    title = f'{motion_title(args)}, {len(members)} platforms'
     plots = [_plot_envelope(os.path.join(output, 'envelope.png'), result.envelope, title)]
     if not args.monte_carlo:
         plots.append(_plot_max_tilt(os.path.join(output, 'max_tilt.png'), x, x_label,

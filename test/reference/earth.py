@@ -1,8 +1,8 @@
 """
 Earth model and the pivot's absolute motion, from Earth-relative ENU velocity.
 
-The Earth is a sphere of radius R with central gravity g and rotation rate U (EQUATIONS.md §0,
-§6).  The pivot moves on that sphere: the up component of the input velocity is ignored.  All
+The Earth is a sphere of radius R with central gravity g and rotation rate U (docs/physics.md §1,
+§3).  The pivot moves on that sphere: the up component of the input velocity is ignored.  All
 vectors here are in ENU components at the pivot (REP 103: x east, y north, z up).
 
 Symbols: φ latitude, L longitude, (v_e, v_n) Earth-relative velocity, V the absolute velocity,
@@ -65,7 +65,7 @@ class AbsoluteMotion:
 def absolute_motion(earth: Earth, lat: float, ve: float, vn: float, dve: float, dvn: float,
                     ddve: float, ddvn: float) -> AbsoluteMotion:
     """
-    Absolute velocity and acceleration of the pivot (EQUATIONS.md §6, transport theorem).
+    Absolute velocity and acceleration of the pivot (docs/physics.md §3.1, transport theorem).
 
     Parameters
     ----------

@@ -1,9 +1,10 @@
 """
 Hamilton quaternion algebra, scalar first: λ = (λ0, λ1, λ2, λ3).
 
-Conventions are those of EQUATIONS.md §1: i1∘i2 = i3, λ is the *active* rotation carrying one triad
-into another, and components transform as v_xyz = λ̄∘v∘λ = A v.  The matrices M, N (C(1.5)), E3,
-M_ω, M_w, M_g (C(4.1)) are the left/right multiplication matrices used by C(4.10).
+Conventions are those of docs/physics.md §2.2: i1∘i2 = i3, λ is the *active* rotation
+carrying one triad into another, and components transform as v_xyz = λ̄∘v∘λ = A v.  The
+matrices M, N (C(1.5)), E3, M_ω, M_w, M_g (C(4.1)) are the left/right multiplication matrices
+used by C(4.10).
 
 The core never uses ROS's (x, y, z, w) order; ``gyro_platform.ros.messages`` converts.
 """

@@ -2,7 +2,8 @@
 Reference-trihedron kinematics: p0, q0, r0, their rates, and w1..w3.
 
 Every trihedron here has z0 along the geocentric vertical, upward, so it is the ENU frame turned
-about the vertical by an azimuth ψ (x0 at ψ counter-clockwise from east).  Then (EQUATIONS.md §6)
+about the vertical by an azimuth ψ (x0 at ψ counter-clockwise from east).  Then
+(docs/physics.md §3.2)
 
 * C(4.12) p0 = -v2/R, q0 = v1/R, with (v1, v2) the absolute velocity V in x0, y0;
 * C(4.13) q0' = w1/R - p0 r0, p0' = -w2/R + q0 r0, w3 = -R(p0² + q0²);
