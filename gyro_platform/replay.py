@@ -177,6 +177,7 @@ def replay(input_path: str, output_path: str, params: dict | None = None, *,
         if not done:
             writer.close()
             shutil.rmtree(output + '.partial', ignore_errors=True)
+    writer.custom_data['gyro_platform.counters'] = yaml.safe_dump(summary.counters)  # report
     writer.close()
     if writer.failed:
         shutil.rmtree(output + '.partial', ignore_errors=True)
