@@ -11,9 +11,11 @@ gyro_platform_node:
     earth_radius: 6371000.0    # m
     gravity: 9.81              # m/s^2
     earth_rate: 7.292115e-5    # rad/s (0 = the papers' non-rotating sphere)
-    initial_latitude: 0.0      # deg
+    initial_latitude: 45.0     # deg; give base_motion the same: its fixes set the position
     initial_longitude: 0.0     # deg
-    initial_error: [0.0, 0.0, 0.0]       # rad, rotation vector ideal -> actual
+    # rad, rotation vector ideal -> actual at the first sample:
+    # tilted 1 mrad (3.4 arcmin) about x0 (east)
+    initial_error: [1.0e-3, 0.0, 0.0]
     initial_error_rate: [0.0, 0.0, 0.0]  # rad/s
     pendulosity: 1.0           # kg*m
     polar_inertia: 1000.0      # kg*m^2, I3 with the rotors

@@ -11,9 +11,11 @@ gyro_platform_node:
     earth_radius: 6371000.0    # m
     gravity: 9.81              # m/s^2
     earth_rate: 7.292115e-5    # rad/s (0 = the papers' non-rotating sphere)
-    initial_latitude: 0.0      # deg
+    initial_latitude: 45.0     # deg; give base_motion the same: its fixes set the position
     initial_longitude: 0.0     # deg
-    initial_error: [0.0, 0.0, 0.0]       # rad, rotation vector ideal -> actual
+    # rad, rotation vector ideal -> actual at the first sample:
+    # a 0.1 mrad (21 arcsec) levelling error about x0 (east)
+    initial_error: [1.0e-4, 0.0, 0.0]
     initial_error_rate: [0.0, 0.0, 0.0]  # rad/s
     pendulosity: 1.0           # kg*m
     max_step: 0.01             # s

@@ -11,9 +11,11 @@ gyro_platform_node:
     earth_radius: 6371000.0    # m
     gravity: 9.81              # m/s^2
     earth_rate: 7.292115e-5    # rad/s (0 = the papers' non-rotating sphere)
-    initial_latitude: 0.0      # deg
+    initial_latitude: 45.0     # deg; give base_motion the same: its fixes set the position
     initial_longitude: 0.0     # deg
-    initial_error: [0.0, 0.0, 0.0]       # rad, rotation vector ideal -> actual
+    # rad, rotation vector ideal -> actual at the first sample:
+    # tilted 0.1 rad (5.7 deg) from the vertical: nutation and precession
+    initial_error: [0.1, 0.0, 0.0]
     initial_error_rate: [0.0, 0.0, 0.0]  # rad/s
     pendulosity: -0.5          # kg*m, l*m < 0: centre of mass above the pivot
     equatorial_inertia: 0.1    # kg*m^2, I1 = I2

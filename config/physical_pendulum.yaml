@@ -12,9 +12,11 @@ gyro_platform_node:
     earth_radius: 6371000.0    # m
     gravity: 9.81              # m/s^2
     earth_rate: 7.292115e-5    # rad/s (0 = the papers' non-rotating sphere)
-    initial_latitude: 0.0      # deg
+    initial_latitude: 45.0     # deg; give base_motion the same: its fixes set the position
     initial_longitude: 0.0     # deg
-    initial_error: [0.0, 0.0, 0.0]       # rad, rotation vector ideal -> actual
+    # rad, rotation vector ideal -> actual at the first sample:
+    # tilted 0.05 rad (2.9 deg) about x0 (east): a 0.9 s swing
+    initial_error: [0.05, 0.0, 0.0]
     initial_error_rate: [0.0, 0.0, 0.0]  # rad/s
     pendulosity: 1.0           # kg*m: 10 kg with its centre of mass 0.1 m below the pivot
     equatorial_inertia: 0.2    # kg*m^2, I1 = I2 about the pivot

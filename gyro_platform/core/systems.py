@@ -15,6 +15,17 @@ C(1.1)  p' - a r q = M_x/k,   q' + a r p = M_y/k,   with C(1.7) for M_x, M_y.
 | general | a | k = I1 | const or r0 (Darboux) | azimuth-free, or Darboux for r = r0 |
 
 The ideal motion is what the error quaternion is measured against (docs/physics.md).
+
+Defaults: ``equatorial_inertia`` and ``polar_inertia`` 0 mean the system's default, so that
+every system but the Lagrange top runs with ``simulate({'system': name}, ...)`` alone:
+
+* I1 (``equatorial_inertia``) 0 is the Schuler tuning I1 = lm R for schuler_pendulum,
+  physical_pendulum and general (k = lm R); the gyroframe, ins_platform, instrument_vertical
+  and gyrohorizoncompass have k = lm R by construction.
+* I3 (``polar_inertia``) 0 is I3 = I1, a body with equal principal moments (a = 0), for
+  schuler_pendulum, physical_pendulum, gyroframe (I1 = lm R there) and lagrange_top.
+* The Lagrange top has no Schuler tuning to default to: it needs ``equatorial_inertia`` > 0,
+  and says so (``config/lagrange_top.yaml`` has a 0.1 kg m^2 top).
 """
 from __future__ import annotations
 
@@ -59,19 +70,22 @@ class SystemModel:
         return self.spin_law in ('darboux', 'gyrocompass') or self.ideal == 'darboux'
 
 
-def _positive(p: dict, name: str, system: str) -> float:
-    value = p[name]
-    if value <= 0.0:
-        raise ParameterError(name, f'{system} needs {name} > 0, got {value!r}')
-    return value
+def _inertia(p: dict, name: str, default: float) -> float:
+    """``p[name]``, or ``default`` when it is 0 (the table's "0 means the system default")."""
+    return p[name] or default
+
+
+def _num(value) -> str:
+    """Return a number as in a params file (``9.99``, never ``np.float64(9.99)``)."""
+    return repr(float(value))
 
 
 def _triangle(i1: float, i3: float) -> None:
     # Symmetric body, I1 = I2: the triangle inequality I3 <= I1 + I2 is I3 <= 2 I1.
     if i3 > 2.0 * i1:
         raise ParameterError(
-            'polar_inertia', f'violates the triangle inequality of inertia: I3 = {i3!r} > '
-            f'2*I1 = {2.0 * i1!r} (allowed: 0 < polar_inertia <= 2*equatorial_inertia)')
+            'polar_inertia', f'violates the triangle inequality of inertia: I3 = {_num(i3)} > '
+            f'2*I1 = {_num(2.0 * i1)} (allowed: polar_inertia <= 2*I1; 0 means I3 = I1)')
 
 
 def build_system(p: dict) -> SystemModel:
@@ -89,28 +103,35 @@ def build_system(p: dict) -> SystemModel:
     R = p['earth_radius']
     if system == 'lagrange_top':
         # The centre of mass may be above the pivot (lm < 0): an upright top.
-        i1 = _positive(p, 'equatorial_inertia', system)
-        i3 = _positive(p, 'polar_inertia', system)
+        i1 = p['equatorial_inertia']
+        if i1 <= 0.0:
+            raise ParameterError(
+                'equatorial_inertia', 'lagrange_top needs equatorial_inertia > 0 (I1 about an '
+                'equatorial axis through the pivot, kg*m^2; a top has no Schuler tuning to '
+                'default to): add e.g. equatorial_inertia: 0.1, polar_inertia: 0.05, '
+                'pendulosity: -0.5, spin_rate: 100.0, max_step: 0.001 as in '
+                'config/lagrange_top.yaml')
+        i3 = _inertia(p, 'polar_inertia', i1)
         _triangle(i1, i3)
         return SystemModel(system, (i1 - i3) / i1, i1, lm, 'constant', p['spin_rate'],
                            'fixed', fixed_base=True)
     if lm <= 0.0:
         raise ParameterError('pendulosity', f'{system} needs pendulosity > 0 (centre of mass '
-                             f'below the pivot; negative only for lagrange_top), got {lm!r}')
+                             f'below the pivot; negative only for lagrange_top), got {_num(lm)}')
     if system == 'schuler_pendulum':
         i1 = lm * R
         given = p['equatorial_inertia']
         if given and abs(given - i1) > 1e-12 * i1:
-            raise ParameterError('equatorial_inertia', f'got {given!r}; allowed: 0 or '
-                                 f'pendulosity*earth_radius = {i1!r}, which schuler_pendulum '
+            raise ParameterError('equatorial_inertia', f'got {_num(given)}; allowed: 0 or '
+                                 f'pendulosity*earth_radius = {_num(i1)}, which schuler_pendulum '
                                  'fixes (use physical_pendulum for an untuned pendulum)')
-        i3 = p['polar_inertia'] or i1
+        i3 = _inertia(p, 'polar_inertia', i1)
         _triangle(i1, i3)
         return SystemModel(system, (i1 - i3) / i1, i1, lm, 'constant', p['spin_rate'],
                            'azimuth_free')
     if system == 'physical_pendulum':
-        i1 = _positive(p, 'equatorial_inertia', system)
-        i3 = _positive(p, 'polar_inertia', system)
+        i1 = _inertia(p, 'equatorial_inertia', lm * R)
+        i3 = _inertia(p, 'polar_inertia', i1)
         _triangle(i1, i3)
         return SystemModel(system, (i1 - i3) / i1, i1, lm, 'constant', p['spin_rate'],
                            'azimuth_free')
@@ -118,7 +139,7 @@ def build_system(p: dict) -> SystemModel:
         # C(6.3)-(6.4): r = 0, lm/k = 1/R; a does not enter.
         return SystemModel(system, 0.0, lm * R, lm, 'constant', 0.0, 'azimuth_free')
     if system == 'gyroframe':
-        i3 = _positive(p, 'polar_inertia', system)
+        i3 = _inertia(p, 'polar_inertia', lm * R)
         return SystemModel(system, 1.0 - i3 / (lm * R), lm * R, lm, 'constant', p['spin_rate'],
                            'azimuth_free')
     if system == 'instrument_vertical':
@@ -127,7 +148,7 @@ def build_system(p: dict) -> SystemModel:
         return SystemModel(system, 1.0, lm * R, lm, 'gyrocompass', 0.0, 'darboux',
                            angular_momentum=p['angular_momentum'])
     # general
-    k = _positive(p, 'equatorial_inertia', system)
+    k = _inertia(p, 'equatorial_inertia', lm * R)
     law = p['spin_law']
     return SystemModel(system, p['gyroscopic_coefficient'], k, lm, law,
                        p['spin_rate'] if law == 'constant' else 0.0,
