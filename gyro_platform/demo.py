@@ -1,51 +1,80 @@
 """
-``make demo``: the main job on its embedded default, end to end.
+``make demo``: the Schuler period, measured from a live recording, in about two minutes.
 
-1. ``gyro_platform_node`` (config/schuler_pendulum.yaml, starting level, recording on)
-   and ``base_motion`` (the ``aircraft`` scenario: 250 m/s, 90° turns, at 100 Hz) as processes;
-2. five simulated minutes, five times faster than real time (500 Hz of input on the wire);
-3. the node is stopped with SIGINT once its diagnostics count every sample, which finalises the
-   bag under ``bags/``;
-4. a summary (max tilt, final error, where the bag is), the node's output checked against
-   ``simulate()`` on the recorded input, and PNG plots (``gyro-platform report``), plus one
-   that sets the tuned platform beside a 1 % detuned pendulum simulated offline on the same
-   recorded motion: the tuned one stays level through the turns, the detuned one tilts.
+1. ``gyro_platform_node`` with ``config/schuler_pendulum.yaml`` as it is (a Schuler-tuned
+   pendulum at 45° N, tilted 1 mrad = 3.4 arcmin at the start), recording, and
+   ``base_motion`` flying the ``aircraft`` scenario (250 m/s boxes with 90° turns) from the
+   same latitude, as processes (no launch package exists on these wheels);
+2. two Schuler periods of scenario time (2 × 2π√(R/g) = 10 127 s) at 5 Hz, 100 times faster
+   than real time: about 100 s of wall time, 500 samples a second on the wire, stamped in
+   scenario time (no sim time: the stamps are the samples' own times; only the recording's
+   log times are wall clock).  The node costs about 40 µs a sample; 500 a second (not 1000 at
+   10 Hz) leave it and base_motion enough room on a 2-core machine that other work shares,
+   where 1000 a second lost a few hundred samples in bursts.  5 Hz is plenty for the motion:
+   the turns take 60 s, and the acceleration is published, so the cubic Hermite interpolation
+   between samples is 4th-order accurate;
+3. the node is stopped with SIGINT once its /diagnostics count every sample, which
+   finalises the bag under ``bags/``;
+4. the summary, side by side: the tuned pendulum recorded from the node and a detuned one
+   (a physical pendulum with I1 = 1.05 lm R) replayed offline on the same recorded motion
+   (:func:`gyro_platform.replay.replay`): max, RMS and final tilt, and the dominant period
+   measured from each recording (FFT and zero crossings, :mod:`gyro_platform.report`) next
+   to 2π√(I1/(lm g)), which for the tuned one is the Schuler period 84.39 min.  The tuned
+   pendulum swings with its initial tilt, untouched by the turns; the detuned one is
+   kicked by each turn and swings with its own, longer period.  Then a check that the
+   node's outputs are byte-identical to a replay of its recorded inputs, the plots
+   (``gyro-platform report`` and one of the two platforms together), where everything is,
+   and the next three commands to try.
 
-No launch package exists on these wheels, so this module starts the console scripts itself.
-The caller sets ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (the Makefile does).
+The caller sets ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (the Makefile does;
+LOCALHOST is the default here too).  ``--periods``, ``--rate`` and ``--time-scale`` change the
+run (the test runs a short one).
 """
 from __future__ import annotations
 
 import argparse
-import datetime
+import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
 import numpy as np
 
-SCENARIO, RATE, TIME_SCALE = 'aircraft', 100.0, 5.0
-DETUNING = 1.05                 # I1/(lm R) of the offline comparison pendulum
+SCENARIO, RATE, TIME_SCALE, PERIODS = 'aircraft', 5.0, 100.0, 2.0
+CONFIG = 'schuler_pendulum'
+DETUNING = 1.05                 # I1/(lm R) of the detuned pendulum replayed beside it
+OUTPUTS = ('/platform/orientation', '/platform/error', '/platform/tilt')
+STARTUP_BUDGET_S = 120.0        # wall time allowed on top of the run for start-up and drain
 
 
 def _config(name: str) -> str:
-    """config/<name>.yaml from the installed share/ (ament index), or the source tree."""
+    """config/<name>.yaml: from the source tree when run from it, else the installed share/."""
+    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config')
+    for folder in ('config', here):
+        path = os.path.join(folder, f'{name}.yaml')
+        if os.path.exists(path):
+            return os.path.relpath(path) if folder == 'config' else os.path.abspath(path)
     try:
         from ament_index_python.packages import get_package_share_directory
         share = get_package_share_directory('gyro_platform')
-    except Exception:  # AMENT_PREFIX_PATH unset: the package's own prefix, then the source
+    except Exception:  # AMENT_PREFIX_PATH unset: the package's own prefix
         share = os.path.join(sys.prefix, 'share', 'gyro_platform')
-    path = os.path.join(share, 'config', f'{name}.yaml')
-    if not os.path.exists(path):
-        path = os.path.join(os.path.dirname(__file__), '..', 'config', f'{name}.yaml')
-    return os.path.abspath(path)
+    return os.path.join(share, 'config', f'{name}.yaml')
 
 
 def _script(name: str) -> str:
     return os.path.join(os.path.dirname(sys.executable), name)
+
+
+def _shown(path: str) -> str:
+    """Return a path as the user types it: relative to the working directory when under it."""
+    rel = os.path.relpath(path)
+    return path if rel.startswith('..') else rel
 
 
 class DiagnosticsWatch:
@@ -58,7 +87,6 @@ class DiagnosticsWatch:
         self._rclpy = rclpy
         self.node = rclpy.create_node('gyro_platform_demo')
         self.published = 0
-        self.level = None
         self.message = ''
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on, 10)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -69,8 +97,6 @@ class DiagnosticsWatch:
             if status.name.endswith('simulator'):
                 values = {kv.key: kv.value for kv in status.values}
                 self.published = int(values.get('published', self.published))
-                self.level = int.from_bytes(status.level, 'little') \
-                    if isinstance(status.level, bytes) else int(status.level)
                 self.message = status.message
 
     def _spin(self):
@@ -83,50 +109,63 @@ class DiagnosticsWatch:
         self._rclpy.try_shutdown()
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='gyro_platform.demo', description=__doc__.split('\n')[0])
-    parser.add_argument('--duration', type=float, default=300.0, help='simulated s (300)')
-    parser.add_argument('--bags', default='bags', help='folder for the recording (bags/)')
-    args = parser.parse_args(argv)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.setdefault('MPLBACKEND', 'Agg')
-    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-    bag = os.path.abspath(os.path.join(args.bags, f'demo_{stamp}'))
-    os.makedirs(args.bags, exist_ok=True)
-    samples = int(round(args.duration * RATE)) + 1
-    print(f'demo: {SCENARIO} scenario, {args.duration:g} s at {RATE:g} Hz, {TIME_SCALE:g}x real '
-          f'time; schuler_pendulum starting level; recording to {bag}', flush=True)
+def run_live(config: str, values: dict, bag: str, duration: float, rate: float,
+             time_scale: float) -> tuple[int, int]:
+    """
+    Run the node and base_motion until the node has simulated every sample; return codes.
 
+    Returns (node exit code, base_motion exit code); the node's recording is in ``bag``.
+    Their log lines go to a temporary file, printed when something fails.
+    """
+    with tempfile.TemporaryFile('w+') as log:
+        codes = _run_processes(config, values, bag, duration, rate, time_scale, log)
+        if codes != (0, 0):
+            log.seek(0)
+            print('demo: the last lines the node and base_motion logged:')
+            print(''.join(log.readlines()[-20:]), end='')
+    return codes
+
+
+def _run_processes(config, values, bag, duration, rate, time_scale, log) -> tuple[int, int]:
+    samples = math.floor(duration * rate + 1e-9) + 1
     node = subprocess.Popen([
-        _script('gyro_platform_node'), '--ros-args', '--params-file', _config('schuler_pendulum'),
-        '-p', 'record:=true', '-p', f'bag_path:={bag}', '-p', 'initial_latitude:=48.0',
-        '-p', 'initial_longitude:=11.0'])
+        _script('gyro_platform_node'), '--ros-args', '--params-file', config,
+        '-p', 'record:=true', '-p', f'bag_path:={bag}'], stdout=log, stderr=log)
     watch = DiagnosticsWatch()
     motion = None
+    print('  starting the node and base_motion...', end='', flush=True)
     try:
         motion = subprocess.Popen([
             _script('base_motion'), '--ros-args', '-p', f'scenario:={SCENARIO}',
-            '-p', f'rate:={RATE}', '-p', f'duration:={args.duration}',
-            '-p', f'time_scale:={TIME_SCALE}', '-p', 'wait_for_subscribers:=1',
-            '-p', 'initial_latitude:=48.0', '-p', 'initial_longitude:=11.0'])
-        wall_budget = args.duration / TIME_SCALE + 120.0
-        deadline = time.monotonic() + wall_budget
-        last, last_change = -1, time.monotonic()
+            '-p', f'rate:={rate}', '-p', f'duration:={duration}',
+            '-p', f'time_scale:={time_scale}', '-p', 'wait_for_subscribers:=1',
+            '-p', f"initial_latitude:={values['initial_latitude']}",
+            '-p', f"initial_longitude:={values['initial_longitude']}",
+            '-p', f"earth_radius:={values['earth_radius']}",
+            '-p', f"gravity:={values['gravity']}"], stdout=log, stderr=log)
+        deadline = time.monotonic() + duration / time_scale + STARTUP_BUDGET_S
+        last, last_change, started = -1, time.monotonic(), time.monotonic()
+        shown, tty = -1, sys.stdout.isatty()
+        lead = '\r' if tty else '\n'    # one line updated in place, or a line per 10 %
         while time.monotonic() < deadline:
             if node.poll() is not None:
-                print(f'demo: the node exited early with code {node.returncode}')
-                return 1
+                print(f'\ndemo: the node exited early with code {node.returncode}')
+                return node.returncode or 1, motion.poll() or 0
             if watch.published != last:
                 last, last_change = watch.published, time.monotonic()
-                print(f'\r  {last}/{samples} samples simulated', end='', flush=True)
+                step = samples // 10 or 1
+                if last and (tty or last >= samples or last // step != shown // step):
+                    shown = last
+                    print(f'{lead}  {last}/{samples} samples simulated '
+                          f'({last / rate:.0f} of {duration:.0f} s of scenario time, '
+                          f'{time.monotonic() - started:.0f} s wall)', end='', flush=True)
             if last >= samples:
                 break
             if motion.poll() is not None and time.monotonic() - last_change > 5.0:
                 break  # the source is done and nothing more arrives
             time.sleep(0.2)
         print()
-        if motion.wait(timeout=30) != 0:
-            print(f'demo: base_motion exited with code {motion.returncode}')
+        motion.wait(timeout=30)
     finally:
         for proc in (motion, node):
             if proc is not None and proc.poll() is None:
@@ -137,83 +176,266 @@ def main(argv=None) -> int:
                     proc.wait(timeout=20)
                 except subprocess.TimeoutExpired:
                     proc.kill()
+                    proc.wait()
         watch.close()
-    if node.returncode != 0:
-        print(f'demo: the node exited with code {node.returncode}')
-        return 1
-    return _summarise(bag, samples)
+    return node.returncode, motion.returncode
 
 
-def _summarise(bag: str, sent: int) -> int:
-    from gyro_platform.bag.reader import BagReader, BagReadError
-    from gyro_platform.config import core_params, load_params_file
-    from gyro_platform.replay import replay
-    from gyro_platform.report import report
+def output_digest(bag: str, topics=OUTPUTS) -> tuple[str, int]:
+    """
+    SHA-256 of the platform messages of a bag, and their count.
 
-    try:
-        rep = report(bag, bag + '_report')
-    except BagReadError as err:
-        print(f'demo: {err}')
-        return 1
-    print('\n' + rep.table())
-    # The node's recorded outputs against a replay of its recorded inputs: the same gate and
-    # simulator, and the same CDR encoder, so the same bytes.
-    params = load_params_file(_config('schuler_pendulum'))
-    params.update(initial_latitude=48.0, initial_longitude=11.0)
-    replayed = bag + '_replay'
-    replay(bag, replayed, params, progress=False)
-    outputs = ['/platform/orientation', '/platform/error', '/platform/tilt']
-    node_out = [d for _, _, _, d in BagReader(bag).raw_messages(outputs)]
-    replay_out = [d for _, _, _, d in BagReader(replayed).raw_messages(outputs)]
-    same = node_out == replay_out
-    lost = sent - len(node_out) // 3
-    print(f'\nsamples: {sent} published by base_motion, {len(node_out) // 3} simulated by the '
-          'node' + (f' ({lost} lost on the best-effort input: a busy machine)' if lost else ''))
-    print(f'node outputs vs a replay of the recorded inputs: '
-          f"{'byte-identical' if same else 'DIFFERENT'} ({len(node_out)} messages)")
-    motion = {}
-    for topic, _, _, msg in BagReader(bag).messages(['/base/velocity', '/base/acceleration']):
-        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        v = msg.twist.linear if topic == '/base/velocity' else msg.accel.linear
-        motion.setdefault(ns, {})[topic] = (v.x, v.y, v.z)
-    both = sorted(ns for ns, m in motion.items() if len(m) == 2)
-    t = (np.array(both) - both[0]) / 1e9
-    plot = _comparison_plot(bag + '_report', core_params(params), t,
-                            np.array([motion[ns]['/base/velocity'] for ns in both]),
-                            np.array([motion[ns]['/base/acceleration'] for ns in both]))
-    print(f'bag:   {bag}')
-    for path in rep.plots + [plot]:
-        print(f'plot:  {path}')
-    return 0 if node_out and same else 1
+    Three streams are hashed (the topic of each message, the lengths, the bytes), each the
+    same whatever the chunks that carry them.
+    """
+    import hashlib
+    from gyro_platform.bag.chunks import (ChunkDecoder, MAX_CHANNELS, MESSAGE_HEAD,
+                                          record_buffers)
+    from gyro_platform.bag.reader import BagReader
+    streams, count = [hashlib.sha256() for _ in range(3)], 0
+    for file in BagReader(bag).files:
+        decoder = ChunkDecoder({}, {}, file)
+        wanted = np.full(MAX_CHANNELS, -1, dtype=np.int64)   # channel -> index in topics
+        for data in record_buffers(file):
+            ev = decoder.decode(data)
+            for cid, topic in decoder.topic_of.items():
+                wanted[cid] = topics.index(topic) if topic in topics else -1
+            chan = ev.chan[:ev.count]
+            which = np.where(chan >= 0, wanted[np.maximum(chan, 0)], -1)
+            sel = np.flatnonzero(which >= 0)
+            if not sel.size:
+                continue
+            rec = ev.rec[sel]
+            starts = ev.off[rec] + MESSAGE_HEAD
+            lengths = ev.length[rec] - 22
+            index = np.repeat(starts - np.cumsum(lengths) + lengths, lengths) + np.arange(
+                int(lengths.sum()))
+            streams[0].update(which[sel].astype('<i8').tobytes())
+            streams[1].update(lengths.astype('<i8').tobytes())
+            streams[2].update(ev.buf[index].tobytes())
+            count += sel.size
+    return '/'.join(h.hexdigest() for h in streams), count
 
 
-def _comparison_plot(out_dir, core, t, vel, acc) -> str:
-    """Plot the Schuler pendulum beside a detuned one, simulated on the same recorded motion."""
+def detuned_params(values: dict) -> dict:
+    """Return the node's parameters as a physical pendulum with I1 = I3 = DETUNING lm R."""
+    inertia = DETUNING * values['pendulosity'] * values['earth_radius']
+    return {**values, 'system': 'physical_pendulum', 'equatorial_inertia': inertia,
+            'polar_inertia': inertia}
+
+
+def predicted_period(values: dict) -> float:
+    """2π√(I1/(lm g)) of a pendulum (I1 = lm R for the tuned systems: the Schuler period)."""
+    from gyro_platform.config import core_params
+    from gyro_platform.core.systems import build_system
+    from gyro_platform.core.parameters import validate_params
+    system = build_system(validate_params(core_params(values)))
+    return 2 * math.pi * math.sqrt(system.k / (system.lm * values['gravity']))
+
+
+def side_by_side(columns: list[tuple[str, object, float, str]]) -> str:
+    """Return the summary table; per column (title, Report, predicted period s, system)."""
+    from gyro_platform.report import angle_unit, format_angle, format_period
+
+    def angle(value, unit):
+        return format_angle(value, unit).split(' (')[0]
+
+    def gate(c):
+        keys = ('accepted', 'rejected_total', 'gaps', 'resets')
+        return ' / '.join(str(c.get(k, 0)) for k in keys) if c else 'n/a'
+    unit = angle_unit(max(r.max_tilt for _, r, _, _ in columns))
+    names = ['', 'system', 'max tilt', 'RMS tilt', 'final tilt', 'period, FFT',
+             'period, zero crossings', 'predicted 2π√(I1/(lm g))',
+             'accepted/rejected/gaps/resets']
+    cells = [[title, system, angle(r.max_tilt, unit), angle(r.rms_tilt, unit),
+              angle(r.final_tilt, unit), r.period_text(r.period_fft_s),
+              r.period_text(r.period_zero_crossings_s, r.crossings_note),
+              format_period(predicted),
+              gate(r.counters)]
+             for title, r, predicted, system in columns]
+    width = max(len(n) for n in names)
+    col = max(len(cell) for c in cells[:-1] for cell in c) + 3 if len(cells) > 1 else 0
+    lines = []
+    for i, name in enumerate(names):
+        row = f'{name:<{width}}  '
+        row += ''.join(f'{c[i]:<{col}}' for c in cells[:-1]) + cells[-1][i]
+        lines.append(row.rstrip())
+    return '\n'.join(lines)
+
+
+def comparison_plot(path: str, tuned, detuned, tuned_series, detuned_series) -> str:
+    """Plot the tuned and the detuned pendulum's tilt about x0 and |tilt| in one figure."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from gyro_platform import simulate
-    lm, R = core['pendulosity'], core['earth_radius']
-    tuned = simulate(core, t, vel, acc)
-    detuned = simulate({**core, 'system': 'physical_pendulum',
-                        'equatorial_inertia': DETUNING * lm * R,
-                        'polar_inertia': DETUNING * lm * R}, t, vel, acc)
-    arcmin = np.pi / (180 * 60)
-    fig, ax = plt.subplots(figsize=(9, 4.5))
-    ax.plot(t - t[0], tuned.tilt / arcmin, label='Schuler-tuned, I1/(lm R) = 1 (the node)')
-    ax.plot(t - t[0], detuned.tilt / arcmin, label=f'detuned, I1/(lm R) = {DETUNING:g}')
-    ax.set_xlabel('time [s]')
-    ax.set_ylabel('tilt [arcmin]')
-    ax.set_title(f'{SCENARIO}: 250 m/s with 90° turns, same recorded base motion')
-    ax.grid(alpha=0.3)
-    ax.legend()
-    path = os.path.join(out_dir, 'tuned_vs_detuned.png')
+    from gyro_platform.report import (angle_unit, annotate_period, _plain_axis,
+                                      period_caption, plot_angle, time_axis)
+    unit = angle_unit(max(tuned.max_tilt, detuned.max_tilt))
+    tscale, tunit = time_axis(float(tuned_series.t[-1]))
+    fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    labels = (f'Schuler-tuned, I1 = lm R (the node): {tuned.period_text(tuned.period_fft_s)}',
+              f'detuned, I1 = {DETUNING:g} lm R (replay): '
+              f'{detuned.period_text(detuned.period_fft_s)}')
+    for series, label in zip((tuned_series, detuned_series), labels):
+        step = max(1, len(series.t) // 20000)
+        t = series.t[::step] / tscale
+        plot_angle(axes[0], t, series.x[::step], label, unit)
+        plot_angle(axes[1], t, series.tilt[::step], label, unit)
+    annotate_period(axes[0], tuned_series.t, tuned_series.x, tuned.period_fft_s, tscale, tunit,
+                    unit[0])
+    axes[0].set_ylabel(f'tilt about x0 [{unit[1]}]')
+    axes[1].set_ylabel(f'|tilt| [{unit[1]}]')
+    axes[1].set_xlabel(f'time [{tunit}]')
+    fig.suptitle(f'{SCENARIO}: 250 m/s boxes with 90° turns; the same recorded base motion '
+                 'for both')
+    for ax in axes:
+        _plain_axis(ax)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc='lower center', bbox_to_anchor=(0.5, 1.0), ncol=2, fontsize=8.5,
+                   frameon=False)
+    axes[1].text(0.01, 0.97, period_caption(tuned).split('\n')[1], transform=axes[1].transAxes,
+                 fontsize=8.5, va='top')
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=100, bbox_inches='tight')
     plt.close(fig)
-    print(f'detuned pendulum (offline, same motion): max tilt {detuned.tilt.max() / arcmin:.2f} '
-          f'arcmin; the tuned one: {tuned.tilt.max():.1e} rad')
     return path
+
+
+def _latest_link(bag: str) -> str | None:
+    """Point ``bags/demo_latest`` at this demo's bag (a relative symlink); its path."""
+    link = os.path.join(os.path.dirname(bag), 'demo_latest')
+    try:
+        if os.path.islink(link):
+            os.unlink(link)
+        elif os.path.lexists(link):
+            return None          # something of the user's: leave it
+        os.symlink(os.path.basename(bag), link)
+    except OSError:
+        return None
+    return link
+
+
+def summarise(bag: str, values: dict, samples: int) -> int:
+    """Replay, measure, compare, plot and print where everything is; the exit status."""
+    from gyro_platform.bag.reader import BagReadError
+    from gyro_platform.replay import replay
+    from gyro_platform.report import analyse, format_period, write_plots
+
+    try:
+        tuned, tuned_series = analyse(bag)
+    except BagReadError as err:
+        print(f'demo: {err}')
+        return 1
+    detuned_bag = bag + '_detuned'
+    replay(bag, detuned_bag, detuned_params(values), progress=False)
+    detuned, detuned_series = analyse(detuned_bag)
+    with tempfile.TemporaryDirectory(prefix='gyro_platform_demo_') as tmp:
+        replay(bag, os.path.join(tmp, 'replay'), values, progress=False)
+        (recorded, messages), (replayed, _) = (output_digest(bag),
+                                               output_digest(os.path.join(tmp, 'replay')))
+    same = messages > 0 and recorded == replayed
+    plots = write_plots(tuned, tuned_series, bag + '_report')
+    compare = comparison_plot(os.path.join(plots.out_dir, 'tuned_vs_detuned.png'), tuned,
+                              detuned, tuned_series, detuned_series)
+    latest = _latest_link(bag)
+
+    print()
+    print(side_by_side([
+        ('Schuler-tuned (the node)', tuned, predicted_period(values), values['system']),
+        (f'detuned, I1 = {DETUNING:g} lm R (replay)', detuned,
+         predicted_period(detuned_params(values)), 'physical_pendulum')]))
+    print()
+    measured = [p for p in (tuned.period_fft_s, tuned.period_zero_crossings_s) if p]
+    if measured:
+        print(f'Schuler period measured from the recording: '
+              f'{tuned.period_text(tuned.period_fft_s)} (FFT), '
+              f'{tuned.period_text(tuned.period_zero_crossings_s, tuned.crossings_note)} '
+              '(zero crossings);\n'
+              f'2π√(R/g) = {format_period(tuned.schuler_period_s)}')
+    else:
+        print(f'Schuler period: {tuned.period_text(None)}; 2π√(R/g) = '
+              f'{format_period(tuned.schuler_period_s)}')
+    simulated = tuned.samples
+    lost = samples - simulated
+    print(f'samples: {samples} published by base_motion, {simulated} simulated by the node'
+          + (f' ({lost} lost on the best-effort input: a busy machine)' if lost else
+             ' (none lost)'))
+    verdict = 'byte-identical' if same else 'DIFFERENT'
+    print(f'node outputs vs a replay of the recorded inputs: {verdict} ({messages} messages '
+          'compared)')
+    print()
+    also = f' (also {_shown(latest)})' if latest else ''
+    print(f"bag:    {_shown(bag)}   the node's recording{also}")
+    print(f'bag:    {_shown(detuned_bag)}   the detuned pendulum, replayed')
+    print(f'plots:  {_shown(plots.out_dir)}/  ' + '  '.join(
+        os.path.basename(p) for p in plots.plots + [compare]))
+    _next_commands(bag)
+    return 0 if same else 1
+
+
+def _next_commands(bag: str) -> None:
+    venv_bin = os.path.dirname(sys.executable)
+    on_path = shutil.which('gyro-platform') == os.path.join(venv_bin, 'gyro-platform')
+    pendulum = bag + '_pendulum'
+    print()
+    print('next, try' + ('' if on_path else
+                         f' (first: source {_shown(os.path.join(venv_bin, "activate"))})') + ':')
+    print(f'  gyro-platform info {_shown(bag)}')
+    print(f'  gyro-platform replay {_shown(bag)} --params {_config("physical_pendulum")} '
+          f'-o {_shown(pendulum)}')
+    print(f'  gyro-platform report {_shown(pendulum)}')
+
+
+def new_bag_path(folder: str) -> str:
+    """``<folder>/demo_<YYYYmmdd-HHMMSS>`` (``_1``, ``_2``... if it or its siblings exist)."""
+    os.makedirs(folder, exist_ok=True)
+    base = os.path.abspath(os.path.join(folder, f"demo_{time.strftime('%Y%m%d-%H%M%S')}"))
+    path, n = base, 0
+    while any(os.path.lexists(path + s) for s in ('', '_detuned', '_report', '_pendulum')):
+        n += 1
+        path = f'{base}_{n}'
+    return path
+
+
+def main(argv=None) -> int:
+    """Run the demo; 0 when the node's outputs match a replay of its recorded inputs."""
+    parser = argparse.ArgumentParser(prog='gyro_platform.demo',
+                                     description=__doc__.strip().split('\n')[0])
+    parser.add_argument('--periods', type=float, default=PERIODS,
+                        help='Schuler periods of scenario time (default: %(default)s)')
+    parser.add_argument('--rate', type=float, default=RATE,
+                        help='samples per second of scenario time (default: %(default)s)')
+    parser.add_argument('--time-scale', type=float, default=TIME_SCALE,
+                        help='scenario seconds per wall second (default: %(default)s)')
+    parser.add_argument('--bags', default='bags', help='folder for the bags (default: bags)')
+    args = parser.parse_args(argv)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('MPLBACKEND', 'Agg')
+    from gyro_platform.config import load_params_file
+    from gyro_platform.core.systems import schuler_period
+    from gyro_platform.report import format_angle, format_period
+
+    config = _config(CONFIG)
+    values = load_params_file(config)
+    period = schuler_period(values)
+    duration = float(math.ceil(args.periods * period))
+    bag = new_bag_path(args.bags)
+    samples = math.floor(duration * args.rate + 1e-9) + 1
+    tilt = float(np.linalg.norm(values['initial_error'][:2]))
+    lat, lon = values['initial_latitude'], values['initial_longitude']
+    print(f"demo: {values['system']} ({config}), tilted {format_angle(tilt).split(' (')[0]} "
+          f'at the start,\n      on an {SCENARIO} flying 250 m/s boxes from {lat:g}° N, '
+          f'{lon:g}° E: {duration:.0f} s of scenario time\n      ({args.periods:g} Schuler '
+          f'periods of {format_period(period).split(" (")[0]}) at {args.rate:g} Hz, '
+          f'{args.time_scale:g}x real time (~{duration / args.time_scale:.0f} s); the node '
+          f'records into\n      {_shown(bag)}', flush=True)
+    node_code, motion_code = run_live(config, values, bag, duration, args.rate, args.time_scale)
+    if motion_code:
+        print(f'demo: base_motion exited with code {motion_code}')
+    if node_code != 0:
+        print(f'demo: the node exited with code {node_code}')
+        return 1
+    return summarise(bag, values, samples)
 
 
 if __name__ == '__main__':

@@ -69,3 +69,115 @@ def test_report_without_outputs_is_a_clear_error(tmp_path, capsys):
         main(['report', str(tmp_path / 'b')])
     assert exit_info.value.code == 2
     assert "no messages on '/platform/tilt'" in capsys.readouterr().err
+
+
+def test_period_of_one_and_a_half_cycles_is_unbiased():
+    """The least-squares refinement removes the window's bias on short records."""
+    import numpy as np
+    t = np.arange(0.0, 1.5 * SCHULER, 1.0)
+    for phase in (0.0, 0.7, 2.0):
+        x = 1e-3 * np.cos(2 * np.pi * t / SCHULER + phase) + 2e-4
+        assert fft_period(t, x) == pytest.approx(SCHULER, rel=1e-3)
+
+
+def test_angles_are_shown_in_the_unit_of_their_size():
+    from gyro_platform.report import angle_unit, format_angle
+    assert format_angle(math.radians(53.6139)) == '53.61 deg (9.357e-01 rad)'
+    assert format_angle(1e-3) == '3.438 arcmin (1.000e-03 rad)'
+    assert format_angle(1e-4).startswith('20.63 arcsec')
+    assert format_angle(3e-16).startswith('0 (round-off')
+    assert angle_unit(-0.5)[1] == 'deg'
+
+
+def test_track_is_east_north_metres_from_the_start():
+    import numpy as np
+    from gyro_platform.report import track_east_north
+    east, north = track_east_north(np.array([45.0, 46.0, 45.0]), np.array([0.0, 0.0, 1.0]), R)
+    assert north[1] == pytest.approx(R * math.pi / 180)          # 111.2 km per degree
+    assert east[2] == pytest.approx(R * math.cos(math.radians(45.0)) * math.pi / 180)
+    assert east[0] == north[0] == 0.0
+
+
+def test_report_default_output_is_fresh_under_bags(replayed, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(['report', str(replayed)]) == 0
+    assert main(['report', str(replayed)]) == 0
+    out = capsys.readouterr().out
+    first, second = tmp_path / 'bags' / 'out_report', tmp_path / 'bags' / 'out_report_1'
+    names = ['error_angles.png', 'tilt.png', 'track.png']
+    assert sorted(p.name for p in first.iterdir()) == names
+    assert sorted(p.name for p in second.iterdir()) == sorted(p.name for p in first.iterdir())
+    assert 'plot: bags/out_report/tilt.png' in out and 'plot: bags/out_report_1/tilt.png' in out
+    # an explicit -o that is taken is not overwritten either
+    (tmp_path / 'mine').mkdir()
+    (tmp_path / 'mine' / 'tilt.png').write_bytes(b'mine')
+    r = report(replayed, tmp_path / 'mine')
+    assert r.out_dir == str(tmp_path / 'mine_1')
+    assert (tmp_path / 'mine' / 'tilt.png').read_bytes() == b'mine'
+
+
+def test_report_states_the_input_gate_of_a_replay(replayed):
+    r = report(replayed, None)
+    n = int(2.2 * SCHULER)
+    assert r.input_summary == f'{n} accepted, 0 rejected, 0 gaps, 0 resets (from the replay)'
+    assert f'input                             {n} accepted' in r.table()
+
+
+def _rest_bag(path, seconds, bad=False):
+    """Velocity 0 at 1 Hz; with ``bad`` a duplicate stamp, a NaN and a 5 s gap too."""
+    from geometry_msgs.msg import TwistStamped
+    with BagWriter(path) as w:
+        w.add_topic('/base/velocity', 'geometry_msgs/msg/TwistStamped', None)
+        m = TwistStamped()
+        stamps = list(range(seconds))
+        if bad:
+            stamps = stamps[:10] + [9, 10.5] + [s + 5 for s in stamps[11:]]
+        for i, s in enumerate(stamps):
+            m.header.stamp.sec, m.header.stamp.nanosec = int(100 + s), int(s % 1 * 1e9)
+            m.twist.linear.x = float('nan') if (bad and i == 11) else 0.0
+            w.write('/base/velocity', m, (100 + i) * 10**9)
+
+
+def test_report_counts_rejections_gaps_and_says_why_no_period(tmp_path):
+    _rest_bag(tmp_path / 'in', 300, bad=True)
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    initial_error: [1.0e-4, 0.0, 0.0]\n'
+                      '    max_step: 1.0\n')
+    assert main(['replay', str(tmp_path / 'in'), '--params', str(params), '-o',
+                 str(tmp_path / 'out'), '-q']) == 0
+    r = report(tmp_path / 'out', tmp_path / 'plots')
+    assert r.input_summary == ('299 accepted, 2 rejected (nonfinite 1, duplicate 1), 1 gaps, '
+                               '0 resets (from the replay)')
+    assert r.period_fft_s is None and r.period_zero_crossings_s is None
+    assert 'n/a (record 304 s is shorter than 1.5 Schuler periods, 7595 s)' in r.table()
+
+
+def test_report_of_a_level_platform_shows_round_off_as_zero(tmp_path):
+    _rest_bag(tmp_path / 'in', 120)
+    assert main(['replay', str(tmp_path / 'in'), '-o', str(tmp_path / 'out'), '-q']) == 0
+    r = report(tmp_path / 'out', tmp_path / 'plots')
+    assert r.max_tilt < 1e-12
+    rows = dict(r.rows())
+    assert rows['max tilt'] == '0' or rows['max tilt'].startswith('0 (round-off')
+    assert 'no tilt above round-off' in rows['dominant period (FFT)']
+
+
+def test_report_reads_the_node_diagnostics(tmp_path):
+    from geometry_msgs.msg import Vector3Stamped
+    from gyro_platform.core.gate import COUNTERS
+    from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
+    counters = dict.fromkeys(COUNTERS, 0)
+    counters.update(accepted=500, rejected_speed=3, resets=1, gaps=2)
+    snap = DiagnosticsSnapshot('/gyro_platform_node', 'schuler_pendulum', 1.0, 10, 503,
+                               counters, counters, 500, 0, 0, None, 0.01, 1, 1e-16, 5.0, None)
+    with BagWriter(tmp_path / 'node') as w:
+        w.add_topic('/platform/tilt', 'geometry_msgs/msg/Vector3Stamped', None)
+        w.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', None)
+        m = Vector3Stamped()
+        for i in range(10):
+            m.header.stamp.sec, m.vector.x = i, 1e-3
+            w.write('/platform/tilt', m, i * 10**9)
+        w.write('/diagnostics', to_message(snap, m.header.stamp), 10 * 10**9)
+    r = report(tmp_path / 'node', tmp_path / 'plots')
+    assert r.input_summary == ('500 accepted, 3 rejected (speed 3), 2 gaps, 1 resets '
+                               "(from the node's last /diagnostics)")

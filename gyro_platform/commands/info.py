@@ -1,33 +1,181 @@
-"""``gyro-platform info``: topics, types, counts and the time range of a bag."""
+"""
+``gyro-platform info``: topics, types, counts, rates and the time range of a bag.
+
+Rates are those of the data, not of the recording: per topic, 1 / the median interval
+between the ``header.stamp`` of consecutive messages (robust to gaps, resets and a bag
+recorded faster or slower than real time); topics whose type has no header fall back to
+their log times, and the table says which was used.  Times are printed as ISO 8601 (UTC)
+and as seconds.  The bag is streamed a chunk at a time (the stamps are read from each
+message's first 12 bytes of CDR); only one int64 per message is kept.
+"""
 from __future__ import annotations
 
+import datetime
 import os
+import struct
 
 from gyro_platform.bag.reader import BagReader
+from gyro_platform.bag.writer import INCOMPLETE_KEY
+import numpy as np
+
+HEADER_TYPES = ('std_msgs/Header', 'std_msgs/msg/Header', 'Header')
 
 
 def add_parser(subparsers) -> None:
     """Add ``info``."""
-    p = subparsers.add_parser('info', help='topics, types, counts and time range of a bag',
-                              description='Print the topics, types, message counts and time '
-                                          'range of a rosbag2 MCAP bag (folder or .mcap file).')
+    p = subparsers.add_parser(
+        'info', help='topics, types, counts, rates and time range of a bag',
+        description='Print the topics, types, message counts and rates of a rosbag2 MCAP bag '
+                    '(folder or .mcap file), and its time range as ISO 8601 (UTC) and '
+                    'seconds. Rates come from the header stamps (1 / median interval between '
+                    'consecutive stamps), or from the log times for types without a header.')
     p.add_argument('bag', metavar='BAG', help='bag folder or .mcap file')
     p.set_defaults(func=run)
 
 
+def iso(ns: int) -> str:
+    """ISO 8601 UTC with milliseconds, e.g. ``2025-06-01T10:00:00.123Z``."""
+    t = datetime.datetime.fromtimestamp(ns // 1_000_000_000, datetime.timezone.utc)
+    t = t.replace(microsecond=(ns % 1_000_000_000) // 1000)
+    return t.isoformat(timespec='milliseconds').replace('+00:00', 'Z')
+
+
+def has_header(schema_encoding: str, definition: bytes) -> bool:
+    """Whether a ``ros2msg`` definition starts with ``std_msgs/Header header``."""
+    if schema_encoding != 'ros2msg':
+        return False
+    for line in definition.decode('utf-8', 'replace').splitlines():
+        line = line.split('#', 1)[0].strip()
+        if line:
+            parts = line.split()
+            return len(parts) >= 2 and parts[0] in HEADER_TYPES and parts[1] == 'header'
+    return False
+
+
+class TopicStamps:
+    """The stamps (ns) of one topic, per chunk: a list of int64 arrays."""
+
+    def __init__(self, header: bool):
+        self.header = header
+        self.stamps: list[np.ndarray] = []
+        self.logs: list[np.ndarray] = []
+        self.undecoded = 0
+
+    def rate(self) -> tuple[float | None, str, np.ndarray]:
+        """(rate Hz or None, which times it came from, those times)."""
+        use_stamps = self.header and self.undecoded == 0
+        chunks = self.stamps if use_stamps else self.logs
+        times = np.concatenate(chunks) if chunks else np.zeros(0, dtype=np.int64)
+        steps = np.diff(times)
+        steps = steps[steps > 0]
+        rate = 1e9 / float(np.median(steps)) if len(steps) else None
+        return rate, 'stamps' if use_stamps else 'log time', times
+
+
+def _string(buf: bytes, o: int) -> tuple[str, int]:
+    (n,) = struct.unpack_from('<I', buf, o)
+    return bytes(buf[o + 4:o + 4 + n]).decode(), o + 4 + n
+
+
+def _field(head: np.ndarray, at: int, dtype: str) -> np.ndarray:
+    """Return the 4-byte field at byte ``at`` of each row of ``head``, as int64."""
+    return np.ascontiguousarray(head[:, at:at + 4]).view(dtype)[:, 0].astype(np.int64)
+
+
+def scan_stamps(files: list[str]) -> dict[str, TopicStamps]:
+    """Topic -> its header stamps and log times, streamed a chunk at a time."""
+    from gyro_platform.bag.chunks import (MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA,
+                                          record_buffers, scan_records)
+    topics: dict[str, TopicStamps] = {}
+    for file in files:
+        schemas: dict[int, bool] = {}
+        channels: dict[int, TopicStamps] = {}
+        for data in record_buffers(file):
+            buf = np.frombuffer(data, dtype=np.uint8)
+            cap = len(data) // 9 + 1
+            op = np.empty(cap, dtype=np.uint8)
+            off = np.empty(cap, dtype=np.int64)
+            length = np.empty(cap, dtype=np.int64)
+            count, _ = scan_records(buf, 0, len(data), op, off, length)
+            op, off, length = op[:count], off[:count], length[:count]
+            for r in np.flatnonzero((op == OP_SCHEMA) | (op == OP_CHANNEL)):
+                o = int(off[r]) + 9
+                if op[r] == OP_SCHEMA:
+                    (sid,) = struct.unpack_from('<H', data, o)
+                    _, o = _string(data, o + 2)
+                    encoding, o = _string(data, o)
+                    (n,) = struct.unpack_from('<I', data, o)
+                    schemas[sid] = has_header(encoding, data[o + 4:o + 4 + n])
+                else:
+                    cid, sid = struct.unpack_from('<HH', data, o)
+                    topic, _ = _string(data, o + 4)
+                    entry = topics.setdefault(topic, TopicStamps(schemas.get(sid, False)))
+                    channels[cid] = entry
+            msgs = np.flatnonzero((op == OP_MESSAGE) & (length >= 22))
+            if not msgs.size:
+                continue
+            o = off[msgs]
+            cids = buf[o + 9].astype(np.int64) | (buf[o + 10].astype(np.int64) << 8)
+            logs = np.ascontiguousarray(buf[(o + 15)[:, None] + np.arange(8)]).view('<i8')[:, 0]
+            data_len = length[msgs] - 22
+            d = o + MESSAGE_HEAD
+            ok = data_len >= 12
+            head = buf[np.where(ok, d, 0)[:, None] + np.arange(12)]
+            little = (head[:, 0] == 0) & (head[:, 1] == 1)
+            big = (head[:, 0] == 0) & (head[:, 1] == 0)
+            sec = np.where(little, _field(head, 4, '<i4'), _field(head, 4, '>i4'))
+            nsec = np.where(little, _field(head, 8, '<u4'), _field(head, 8, '>u4'))
+            stamps = sec * 1_000_000_000 + nsec
+            decodable = ok & (little | big)
+            for cid in np.unique(cids):
+                entry = channels.get(int(cid))
+                if entry is None:
+                    continue
+                mine = cids == cid
+                entry.logs.append(logs[mine])
+                if entry.header:
+                    entry.stamps.append(stamps[mine & decodable])
+                    entry.undecoded += int(np.count_nonzero(mine & ~decodable))
+    return topics
+
+
 def run(args) -> int:
-    """Print topics, types, counts and the time range of a bag."""
-    info = BagReader(args.bag).info()
+    """Print topics, types, counts, rates and the time range of a bag."""
+    reader = BagReader(args.bag)
+    info = reader.info()
+    incomplete = reader.custom_data().get(INCOMPLETE_KEY)
+    if incomplete:
+        print(f'INCOMPLETE BAG: {incomplete} (a partial output: its last part is missing)')
+    stamps = scan_stamps(info.files)
     duration = (info.end_ns - info.start_ns) / 1e9
-    print(f'bag:       {info.path}')
+    path = info.path.rstrip(os.sep)
+    link = f' -> {os.readlink(path)}' if os.path.islink(path) else ''
+    print(f'bag:       {info.path}{link}')
     print(f"files:     {', '.join(os.path.basename(f) for f in info.files)}")
     print(f'messages:  {info.message_count}')
-    print(f'start:     {info.start_ns / 1e9:.9f} s')
-    print(f'end:       {info.end_ns / 1e9:.9f} s')
-    print(f'duration:  {duration:.3f} s')
-    width = max([len(t) for t in info.topics] + [5])
-    print(f"{'topic':<{width}}  {'count':>9}  {'rate/Hz':>9}  type")
+    print(f'start:     {iso(info.start_ns)}  ({info.start_ns / 1e9:.3f} s)  log time')
+    print(f'end:       {iso(info.end_ns)}  ({info.end_ns / 1e9:.3f} s)')
+    print(f'duration:  {duration:.3f} s of log time')
+    rows, notes = [], []
     for topic in info.topics.values():
-        rate = (topic.count - 1) / duration if duration > 0 and topic.count > 1 else 0.0
-        print(f'{topic.name:<{width}}  {topic.count:>9}  {rate:>9.2f}  {topic.type}')
+        entry = stamps.get(topic.name)
+        rate, source, times = entry.rate() if entry else (None, '-', np.zeros(0))
+        if entry is not None and entry.undecoded:
+            notes.append(f'{topic.name}: {entry.undecoded} header stamps do not decode (not '
+                         'little- or big-endian CDR): rate from the log times')
+        first = times.min() / 1e9 if len(times) else 0.0
+        span = (times.max() - times.min()) / 1e9 if len(times) else 0.0
+        rows.append((topic.name, topic.count, rate, source, first, span, topic.type))
+    width = max([len(r[0]) for r in rows] + [5])
+    print(f"{'topic':<{width}}  {'count':>9}  {'rate/Hz':>10}  {'from':<8}  {'first/s':>15}  "
+          f"{'span/s':>11}  type")
+    for name, count, rate, source, first, span, msg_type in rows:
+        shown = f'{rate:10.3f}' if rate is not None else f"{'n/a':>10}"
+        print(f'{name:<{width}}  {count:>9}  {shown}  {source:<8}  {first:>15.3f}  '
+              f'{span:>11.3f}  {msg_type}')
+    print('rate/Hz = 1 / the median interval between consecutive header stamps (from: stamps),'
+          '\nor between log times for types without a header (from: log time); first/s and '
+          'span/s:\nthe first of those times and the span to the last, in seconds.')
+    for note in notes:
+        print(note)
     return 0

@@ -13,10 +13,15 @@ Sample k is stamped ``start_time + k / rate`` (the scenario's own time; no wall 
 data).  Wall-clock pacing is ``rate * time_scale`` samples per second (absolute deadlines, no
 drift); ``duration`` > 0 ends the process after the sample at ``duration`` s of scenario time.
 QoS: reliable, depth 10 (a best-effort subscriber matches it).
+
+``base_motion --help`` lists every parameter (:data:`BASE_MOTION_PARAMETERS`) and exits
+without starting ROS.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+import sys
 import time
 
 from geometry_msgs.msg import AccelStamped, TwistStamped
@@ -25,6 +30,7 @@ from gyro_platform.core.scenarios import make_scenario, PositionSource, SCENARIO
 from gyro_platform.ros.messages import nanoseconds_to_stamp
 from gyro_platform.ros.params import declare_specs, unknown_overrides
 from gyro_platform.ros.process import run_process
+from gyro_platform.ros.usage import non_ros_args, parser
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -53,7 +59,7 @@ BASE_MOTION_PARAMETERS: tuple[ParamSpec, ...] = (
        low=0.0, high=1e5, structural=True),
     _P('rho', 'float', 0.0157, '-',
        'schuler_circulation: sine of the angular radius of the circle (Zhbanov §5).',
-       low=0.0, high=1.0, open_low=True, structural=True),
+       low=0.0, high=0.99, open_low=True, structural=True),
     _P('wait_for_subscribers', 'int', 0, '-',
        'Before the first sample, wait (up to 30 s) until every sample topic has this many '
        'subscribers.', low=0, high=1000, structural=True),
@@ -63,8 +69,20 @@ BASE_MOTION_PARAMETERS: tuple[ParamSpec, ...] = (
        'they have not matched yet.', low=0.0, high=60.0, structural=True),
     _P('frame_id', 'str', 'enu', '-', 'header.frame_id of the velocity and acceleration.',
        structural=True),
-    CORE_BY_NAME['earth_radius'], CORE_BY_NAME['gravity'],
-    CORE_BY_NAME['initial_latitude'], CORE_BY_NAME['initial_longitude'],
+    dataclasses.replace(CORE_BY_NAME['earth_radius'],
+                        description='Radius R of the sphere the track runs on.'),
+    dataclasses.replace(CORE_BY_NAME['gravity'],
+                        description='g, for the Schuler rate of schuler_circulation.'),
+    dataclasses.replace(
+        CORE_BY_NAME['initial_latitude'],
+        description='Latitude of the start of the track and of the first base/fix. The node '
+                    'takes its position from the fixes: give it the same initial_latitude, or '
+                    'set publish_fix false. Ignored by schuler_circulation (its circle is '
+                    'centred on the equator).'),
+    dataclasses.replace(
+        CORE_BY_NAME['initial_longitude'],
+        description='Longitude of the start of the track and of the first base/fix (the '
+                    'centre of the circle for schuler_circulation).'),
 )
 SUBSCRIBER_WAIT_S = 30.0
 
@@ -185,8 +203,28 @@ def _body(_args: list[str]) -> int:
     return 0
 
 
+EXAMPLES = """\
+Examples:
+  base_motion --ros-args -p scenario:=ship -p rate:=200.0 -p initial_latitude:=45.0
+  base_motion --ros-args -p scenario:=aircraft -p rate:=10.0 -p time_scale:=100.0 \\
+      -p duration:=600.0 -p wait_for_subscribers:=1
+
+Every option is a ROS parameter after --ros-args; -h/--help is the only other one."""
+
+
+def build_parser():
+    """Return the argument parser of ``base_motion`` (its help lists every parameter)."""
+    return parser('base_motion',
+                  'Publish a base-motion scenario for gyro_platform_node: base/velocity '
+                  '(TwistStamped), base/acceleration (AccelStamped) and base/fix (NavSatFix) '
+                  'at the given rate (Hz of scenario time), stamped start_time + k/rate.',
+                  BASE_MOTION_PARAMETERS, EXAMPLES)
+
+
 def main(argv=None) -> int:
     """Console script ``base_motion`` (``--ros-args -p scenario:=circle -p rate:=200 ...``)."""
+    argv = sys.argv if argv is None else argv
+    build_parser().parse_args(non_ros_args(argv))   # -h: help, exit 0, before ROS starts
     return run_process('base_motion', _body, argv)
 
 

@@ -316,10 +316,17 @@ def _warm_up(params: dict, limits: dict) -> None:
 
 
 def parse_args(args: list[str]) -> argparse.Namespace:
-    """Non-ROS command-line options (ROS ones go after ``--ros-args``)."""
-    parser = argparse.ArgumentParser(
-        prog=NODE_NAME, description='Gyro platform simulator node. Parameters: --ros-args '
-        '--params-file config/<system>.yaml -p name:=value (see the README).')
+    """Non-ROS command-line options (ROS ones go after ``--ros-args``); -h lists both."""
+    from gyro_platform.config import NODE_PARAMETERS
+    from gyro_platform.ros.usage import parser as usage_parser
+    parser = usage_parser(
+        NODE_NAME, 'Gyro platform simulator node: base motion in (base/velocity, '
+        'base/acceleration, base/fix), platform orientation, error and tilt out, /diagnostics; '
+        'optionally records everything into a bag. Settings are ROS parameters; a params file '
+        'per system is in config/ (installed under share/gyro_platform/config).',
+        NODE_PARAMETERS,
+        'Example:\n  gyro_platform_node --ros-args --params-file config/ins_platform.yaml \\\n'
+        '      -p initial_latitude:=45.0 -p record:=true')
     parser.add_argument('--events-executor', action='store_true',
                         help="spin with rclpy's EventsExecutor (experimental in rclpy; about half "
                         "to two thirds of the default executor's CPU; see the README)")
@@ -338,7 +345,11 @@ def _body(args: list[str]) -> int:
 
 
 def main(argv=None) -> int:
-    """Console script ``gyro_platform_node``."""
+    """Console script ``gyro_platform_node``; ``--help`` prints it and exits before ROS starts."""
+    import sys
+    from gyro_platform.ros.usage import non_ros_args
+    argv = sys.argv if argv is None else argv
+    parse_args(non_ros_args(argv))
     return run_process(NODE_NAME, _body, argv)
 
 

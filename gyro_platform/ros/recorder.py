@@ -13,16 +13,38 @@ most about ``flush_period`` s is lost (``gyro-platform bag repair`` rebuilds the
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
 from gyro_platform.bag.schemas import message_class, SchemaError
 from gyro_platform.bag.writer import BagExistsError, BagWriteError, BagWriter
+from gyro_platform.ros.usage import HelpRow, parser as usage_parser
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+
+# What the recorder declares (Recorder.__init__), for --help and the README's table.
+RECORDER_PARAMETERS = (
+    HelpRow('topics', 'str[]', [], '-', 'a list of topic names',
+            'Topics to record when no -t is given; relative names get a leading /.'),
+    HelpRow('bag_path', 'str', '', '-', 'a string',
+            "Bag folder to create (must not exist) when no -o is given; '' = "
+            'bags/recording_<YYYYmmdd-HHMMSS> under the working directory.'),
+    HelpRow('flush_period', 'float', 0.5, 's', 'a float > 0',
+            'Flush the bag this often (and look for topics that have no publisher yet): '
+            'after a SIGKILL at most this much is lost.'),
+)
+DESCRIPTION = ('Record the given topics into a rosbag2 MCAP bag. Types and offered QoS are '
+               'discovered from the graph; a topic with no publisher yet is picked up as soon '
+               'as one appears. Messages are stored as received, with the node clock as log '
+               'time (sim time under use_sim_time). Ctrl-C or SIGTERM finalises the bag; after '
+               'a SIGKILL, gyro-platform bag repair rebuilds it.')
+EXAMPLES = """\
+Examples:
+  recorder -t /base/velocity -t /platform/tilt -o bags/run1
+  recorder --ros-args -p topics:="['/platform/tilt']" -p use_sim_time:=true"""
 
 
 def subscription_qos(offered: list) -> QoSProfile:
@@ -106,7 +128,7 @@ def main(argv=None) -> int:
     """Console script ``recorder``."""
     argv = sys.argv if argv is None else argv
     ros_args = rclpy.utilities.remove_ros_args(argv)
-    parser = argparse.ArgumentParser(prog='recorder', description=__doc__.split('\n\n')[0])
+    parser = usage_parser('recorder', DESCRIPTION, RECORDER_PARAMETERS, EXAMPLES)
     parser.add_argument('-t', '--topic', action='append', default=[], help='topic to record '
                         '(repeat for several); default: the topics parameter')
     parser.add_argument('-o', '--output', default=None,
