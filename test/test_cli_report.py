@@ -116,8 +116,8 @@ def test_report_default_output_is_fresh_under_bags(replayed, tmp_path, monkeypat
     assert (tmp_path / 'mine' / 'tilt.png').read_bytes() == b'mine'
 
 
-def test_report_states_the_input_gate_of_a_replay(replayed):
-    r = report(replayed, None)
+def test_report_states_the_input_gate_of_a_replay(replayed, tmp_path):
+    r = report(replayed, tmp_path / 'plots')
     n = int(2.2 * SCHULER)
     assert r.input_summary == f'{n} accepted, 0 rejected, 0 gaps, 0 resets (from the replay)'
     assert f'input                             {n} accepted' in r.table()

@@ -11,7 +11,11 @@ Publishes, at ``rate`` Hz of scenario time, for the scenario ``scenario`` of
 
 Sample k is stamped ``start_time + k / rate`` (the scenario's own time; no wall clock in the
 data).  Wall-clock pacing is ``rate * time_scale`` samples per second (absolute deadlines, no
-drift); ``duration`` > 0 ends the process after the sample at ``duration`` s of scenario time.
+drift), except after a stall of this process (a busy machine): then at most
+:data:`MAX_BURST_S` of the backlog goes out back to back and the schedule slips by the rest,
+because a burst of hundreds of samples overflows the transport of a best-effort subscriber
+(the node), which then loses them all; the stamps are unaffected.  ``duration`` > 0 ends the
+process after the sample at ``duration`` s of scenario time.
 QoS: reliable, depth 10 (a best-effort subscriber matches it).
 
 ``base_motion --help`` lists every parameter (:data:`BASE_MOTION_PARAMETERS`) and exits
@@ -85,6 +89,7 @@ BASE_MOTION_PARAMETERS: tuple[ParamSpec, ...] = (
                     'centre of the circle for schuler_circulation).'),
 )
 SUBSCRIBER_WAIT_S = 30.0
+MAX_BURST_S = 0.05      # wall seconds of backlog published back to back after a stall
 
 
 def scenario_from_values(values: dict):
@@ -120,6 +125,7 @@ class BaseMotionNode(Node):
         self.pub_clock = (self.create_publisher(Clock, '/clock', qos)
                           if self.values['publish_clock'] else None)
         self.published = 0
+        self.slipped_s = 0.0
 
     def _matched(self) -> int:
         """Count the subscribers matched on every sample topic (the least of them)."""
@@ -186,12 +192,17 @@ class BaseMotionNode(Node):
             if delay > 0:
                 time.sleep(min(delay, 0.1))
                 continue
+            if -delay > MAX_BURST_S:    # stalled: slip the schedule instead of a long burst
+                start += -delay - MAX_BURST_S
+                self.slipped_s += -delay - MAX_BURST_S
             self.publish_sample(k)
             k += 1
         for pub in (self.pub_velocity, self.pub_acceleration, self.pub_fix):
             if pub is not None and rclpy.ok():
                 pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
-        self.get_logger().info(f'published {self.published} samples')
+        slipped = (f'; the schedule slipped {self.slipped_s:.2f} s after stalls'
+                   if self.slipped_s > 0 else '')
+        self.get_logger().info(f'published {self.published} samples{slipped}')
 
 
 def _body(_args: list[str]) -> int:
