@@ -40,39 +40,18 @@ import argparse
 import json
 import math
 import os
-import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
+from ros_procs import (bench_setup, node_command, NODE_EXE, Receiver, start_node,
+                       START_TIMEOUT_S, stop_node, wait_until)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-VENV_BIN = os.path.join(sys.prefix, 'bin')
-NODE_EXE = os.path.join(VENV_BIN, 'gyro_platform_node')
-DOMAIN_RANGE = (200, 231)       # this bench's ROS_DOMAIN_IDs (tests use 100..199)
-START_TIMEOUT_S = 60.0          # node start-up incl. a cold numba cache, plus discovery
+
 DRAIN_TIMEOUT_S = 5.0           # after the last publish, for the last outputs to arrive
-EXIT_TIMEOUT_S = 10.0           # after SIGINT; then SIGKILL (and the table says so)
 SPEED, RADIUS = 25.0, 800.0     # the circle the publisher drives, m/s and m
-BOOTSTRAP_GUARD = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
-
-
-def bench_env(domain_id: int) -> dict:
-    """Environment of every ROS process here: loopback discovery, our own domain."""
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
-    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    if BOOTSTRAP_GUARD in env and not env.get('LD_LIBRARY_PATH'):
-        del env[BOOTSTRAP_GUARD]  # the wheels' rule: keep or drop both together
-    return env
-
-
-def pick_domain() -> int:
-    low, high = DOMAIN_RANGE
-    return low + os.getpid() % (high - low)
 
 
 # ---------------------------------------------------------------------------- stamps
@@ -185,102 +164,19 @@ def run_relay(events_executor: bool) -> int:
     return 0
 
 
-# ---------------------------------------------------------------------------- receiver
-class Receiver:
-    """Our rclpy node in a private context, spun by an EventsExecutor in a thread."""
-
-    def __init__(self, domain_id: int, all_topics: bool):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from gyro_platform.ros.process import make_executor
-
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node('bench_receiver', context=self.context)
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.recv_ns: list[int] = []
-        self.stamp_ns: list[int] = []
-        self.counts = {'error': 0, 'tilt': 0}
-        self.diagnostics: list = []
-        self.sub = self.node.create_subscription(QuaternionStamped, 'platform/orientation',
-                                                 self._on_orientation, qos)
-        self.subs = [self.sub, self.node.create_subscription(
-            DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)]
-        if all_topics:
-            for name, kind in (('error', QuaternionStamped), ('tilt', Vector3Stamped)):
-                self.subs.append(self.node.create_subscription(
-                    kind, f'platform/{name}', self._counter(name), qos))
-        self.executor = make_executor(True, self.context)
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _on_orientation(self, msg) -> None:
-        now = time.time_ns()  # first: the latency ends here
-        stamp = msg.header.stamp
-        self.recv_ns.append(now)
-        self.stamp_ns.append(stamp.sec * 1_000_000_000 + stamp.nanosec)
-
-    def _counter(self, name):
-        def count(_msg):
-            self.counts[name] += 1
-        return count
-
-    def _spin(self) -> None:
-        from rclpy.executors import ExternalShutdownException
-        from gyro_platform.ros.process import spin_events_executor
-        try:
-            spin_events_executor(self.executor, self.context)
-        except ExternalShutdownException:  # close() shuts the context down
-            pass
-
-    def node_sees_publishers(self) -> bool:
-        """Tell whether the node's diagnostics report our velocity and acceleration writers."""
-        from gyro_platform.ros.diagnostics import values_of
-        for msg in reversed(self.diagnostics[-3:]):
-            values = values_of(msg)
-            if values.get('velocity_publishers', '0') != '0' and \
-                    values.get('acceleration_publishers', '0') != '0':
-                return True
-        return False
-
-    def reset(self) -> None:
-        self.recv_ns.clear()
-        self.stamp_ns.clear()
-        self.counts = {'error': 0, 'tilt': 0}
-
-    def close(self) -> None:
-        self.context.try_shutdown()
-        self._thread.join(timeout=5.0)
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-
-
 # ---------------------------------------------------------------------------- one case
-def wait_until(condition, timeout_s: float, what: str, proc=None) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if proc is not None and proc.poll() is not None:
-            raise RuntimeError(f'{what}: process exited with {proc.returncode}')
-        if time.monotonic() > deadline:
-            raise RuntimeError(f'timed out after {timeout_s:g} s waiting for {what}')
-        time.sleep(0.02)
-
-
 def run_case(receiver: Receiver, env: dict, rate_hz: float, duration_s: float,
              executor: str, log_dir: str, target: str = 'node') -> dict:
     """Start the node (or the relay) and the publisher, measure one window, stop both."""
     import psutil
-    events = ['--events-executor'] if executor == 'events' else []
+    events = executor == 'events'
     if target == 'relay':
-        args = [sys.executable, os.path.abspath(__file__), '--relay'] + events
+        args = [sys.executable, os.path.abspath(__file__), '--relay'] + \
+            (['--events-executor'] if events else [])
     else:
-        args = [NODE_EXE] + events
-    log = open(os.path.join(log_dir, f'{target}_{executor}_{rate_hz:g}.log'), 'w')
-    out = subprocess.PIPE if target == 'relay' else log
-    node = subprocess.Popen(args, env=env, stdout=out, stderr=log, text=True)
+        args = node_command(events)
+    node = start_node(args, env, os.path.join(log_dir, f'{target}_{executor}_{rate_hz:g}.log'),
+                      pipe_stdout=target == 'relay')
     publisher = subprocess.Popen(
         [sys.executable, os.path.abspath(__file__), '--publisher', str(rate_hz),
          str(duration_s)], env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
@@ -315,16 +211,7 @@ def run_case(receiver: Receiver, env: dict, rate_hz: float, duration_s: float,
         if publisher.poll() is None:
             publisher.kill()
         publisher.wait(timeout=10)
-        stop_start = time.monotonic()
-        node.send_signal(signal.SIGINT)
-        try:
-            result['exit_code'] = node.wait(timeout=EXIT_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            node.kill()
-            node.wait(timeout=5)
-            result['exit_code'] = 'KILLED'
-        result['exit_s'] = time.monotonic() - stop_start
-        log.close()
+        result['exit_code'], result['exit_s'] = stop_node(node)
     if summary is None:
         return result
     cpu = (cpu1.user + cpu1.system - cpu0.user - cpu0.system) / (wall1 - wall0) * 100.0
@@ -413,11 +300,7 @@ def main(argv=None) -> int:
     rates = [1000.0] if options.soak else [float(r) for r in options.rates.split(',')]
     duration = options.soak or options.duration
     executors = options.executors.split(',')
-    domain = pick_domain()
-    env = bench_env(domain)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # our own receiver, too
-    log_dir = os.path.join(os.environ.get('TMPDIR', '/tmp'), f'bench_node_{os.getpid()}')
-    os.makedirs(log_dir, exist_ok=True)
+    domain, env, log_dir = bench_setup('bench_node')
     print(f'gyro_platform_node, {len(rates) * len(executors)} cases of {duration:g} s, '
           f'ROS_DOMAIN_ID {domain}, node logs in {log_dir}', flush=True)
     all_topics = options.all_topics or not (options.no_relay or options.soak)

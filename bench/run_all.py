@@ -3,7 +3,7 @@
 
 Figures are measured side by side in one run (ours against scipy, the numpy path, the plain
 decoder, one process against Dask workers); nothing here is a pass/fail test.
-`python bench/run_all.py core node replay campaign` runs a subset.
+`python bench/run_all.py core node flood replay campaign` runs a subset.
 """
 import importlib
 import os
@@ -11,7 +11,7 @@ import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-BENCHES = ('core', 'node', 'replay', 'campaign')
+BENCHES = ('core', 'node', 'flood', 'replay', 'campaign')
 
 
 def main(argv=None) -> int:

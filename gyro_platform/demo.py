@@ -6,11 +6,12 @@
    ``base_motion`` flying the ``aircraft`` scenario (250 m/s boxes with 90° turns) from the
    same latitude, as processes (no launch package exists on these wheels);
 2. two Schuler periods of scenario time (2 × 2π√(R/g) = 10 127 s) at 5 Hz, 100 times faster
-   than real time: about 100 s of wall time, 500 samples a second on the wire, stamped in
-   scenario time (no sim time: the stamps are the samples' own times; only the recording's
-   log times are wall clock).  The node costs about 40 µs a sample; 500 a second (not 1000 at
-   10 Hz) leave it and base_motion enough room on a 2-core machine that other work shares,
-   where 1000 a second lost a few hundred samples in bursts.  5 Hz is plenty for the motion:
+   than real time: about 100 s of wall time, 500 samples a second on the wire, stamped from
+   the wall clock at the first sample on, advancing in scenario time (base_motion's default;
+   no sim time: the node works from the stamps alone).  The node costs about 40 µs a
+   sample; 500 a second (not 1000 at 10 Hz) leave it and base_motion enough room on a
+   2-core machine that other work shares, where 1000 a second lost a few hundred samples in
+   bursts.  5 Hz is plenty for the motion:
    the turns take 60 s, and the acceleration is published, so the cubic Hermite interpolation
    between samples is 4th-order accurate;
 3. the node is stopped with SIGINT once its /diagnostics count every sample, which
@@ -33,6 +34,7 @@ run (the test runs a short one).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
 import os
 import shutil
@@ -43,6 +45,16 @@ import tempfile
 import threading
 import time
 
+from gyro_platform.bag.chunks import ChunkDecoder, MAX_CHANNELS
+from gyro_platform.bag.data_section import DataSection, MESSAGE_HEAD
+from gyro_platform.bag.reader import BagReader, BagReadError
+from gyro_platform.config import core_params, load_params_file
+from gyro_platform.core.parameters import validate_params
+from gyro_platform.core.systems import build_system, schuler_period
+from gyro_platform.replay import replay
+from gyro_platform.report import (_plain_axis, analyse, angle_unit, annotate_period,
+                                  format_angle, format_period, period_caption, plot_angle,
+                                  time_axis, write_plots)
 import numpy as np
 
 SCENARIO, RATE, TIME_SCALE, PERIODS = 'aircraft', 5.0, 100.0, 2.0
@@ -188,16 +200,12 @@ def output_digest(bag: str, topics=OUTPUTS) -> tuple[str, int]:
     Three streams are hashed (the topic of each message, the lengths, the bytes), each the
     same whatever the chunks that carry them.
     """
-    import hashlib
-    from gyro_platform.bag.chunks import (ChunkDecoder, MAX_CHANNELS, MESSAGE_HEAD,
-                                          record_buffers)
-    from gyro_platform.bag.reader import BagReader
     streams, count = [hashlib.sha256() for _ in range(3)], 0
     for file in BagReader(bag).files:
         decoder = ChunkDecoder({}, {}, file)
         wanted = np.full(MAX_CHANNELS, -1, dtype=np.int64)   # channel -> index in topics
-        for data in record_buffers(file):
-            ev = decoder.decode(data)
+        for records in DataSection(file).buffers():
+            ev = decoder.decode(records)
             for cid, topic in decoder.topic_of.items():
                 wanted[cid] = topics.index(topic) if topic in topics else -1
             chan = ev.chan[:ev.count]
@@ -226,16 +234,12 @@ def detuned_params(values: dict) -> dict:
 
 def predicted_period(values: dict) -> float:
     """2π√(I1/(lm g)) of a pendulum (I1 = lm R for the tuned systems: the Schuler period)."""
-    from gyro_platform.config import core_params
-    from gyro_platform.core.systems import build_system
-    from gyro_platform.core.parameters import validate_params
     system = build_system(validate_params(core_params(values)))
     return 2 * math.pi * math.sqrt(system.k / (system.lm * values['gravity']))
 
 
 def side_by_side(columns: list[tuple[str, object, float, str]]) -> str:
     """Return the summary table; per column (title, Report, predicted period s, system)."""
-    from gyro_platform.report import angle_unit, format_angle, format_period
 
     def angle(value, unit):
         return format_angle(value, unit).split(' (')[0]
@@ -268,8 +272,6 @@ def comparison_plot(path: str, tuned, detuned, tuned_series, detuned_series) -> 
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from gyro_platform.report import (angle_unit, annotate_period, _plain_axis,
-                                      period_caption, plot_angle, time_axis)
     unit = angle_unit(max(tuned.max_tilt, detuned.max_tilt))
     tscale, tunit = time_axis(float(tuned_series.t[-1]))
     fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
@@ -317,10 +319,6 @@ def _latest_link(bag: str) -> str | None:
 
 def summarise(bag: str, values: dict, samples: int) -> int:
     """Replay, measure, compare, plot and print where everything is; the exit status."""
-    from gyro_platform.bag.reader import BagReadError
-    from gyro_platform.replay import replay
-    from gyro_platform.report import analyse, format_period, write_plots
-
     try:
         tuned, tuned_series = analyse(bag)
     except BagReadError as err:
@@ -411,9 +409,6 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('MPLBACKEND', 'Agg')
-    from gyro_platform.config import load_params_file
-    from gyro_platform.core.systems import schuler_period
-    from gyro_platform.report import format_angle, format_period
 
     config = _config(CONFIG)
     values = load_params_file(config)

@@ -28,11 +28,10 @@ one full cycle: record 1.5 Schuler periods or more.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import math
 import os
 
-from gyro_platform.bag.cdr import DECODED, heading_rotation, NAVSATFIX, STAMPED_VECTOR, \
-    VECTOR3_STAMPED
+from gyro_platform.bag.cdr import (DECODED, heading_rotation, NAVSATFIX, STAMPED_VECTOR,
+                                   VECTOR3_STAMPED)
 from gyro_platform.bag.chunks import ChunkDecoder
 from gyro_platform.bag.data_section import DataSection, MESSAGE_HEAD
 from gyro_platform.bag.inputs import foreign_decoder, input_layout
@@ -44,14 +43,12 @@ from gyro_platform.core.dead_reckoning import DeadReckoner
 from gyro_platform.core.gate import ACCELERATION, FIX, REJECTIONS, STATUS_NO_FIX, VELOCITY
 from gyro_platform.core.parameters import CORE_BY_NAME, ParameterError, validate_params
 from gyro_platform.core.systems import schuler_period
+from gyro_platform.units import tilt_unit
 import numpy as np
 import yaml
 
 
 BAND_S = (600.0, 4 * 3600.0)
-ARCSEC = math.pi / (180 * 3600)
-ARCMIN = math.pi / (180 * 60)
-DEGREE = math.pi / 180
 # |angle| below this is round-off of an exact solution (the tuned platforms hold λ = 1 to
 # ~1e-16), shown as 0: far below any instrument (1e-12 rad = 2e-7 arcsec)
 ROUND_OFF_RAD = 1e-12
@@ -66,12 +63,8 @@ _MAX_PLOT_POINTS = 20_000
 
 def angle_unit(magnitude_rad: float) -> tuple[float, str]:
     """(radians per unit, unit name) for angles of this magnitude: arcsec, arcmin or deg."""
-    m = abs(float(magnitude_rad))
-    if m < ARCMIN:
-        return ARCSEC, 'arcsec'
-    if m < DEGREE:
-        return ARCMIN, 'arcmin'
-    return DEGREE, 'deg'
+    name, scale = tilt_unit(abs(float(magnitude_rad)))
+    return scale, name
 
 
 def format_angle(value_rad: float, unit: tuple[float, str] | None = None) -> str:

@@ -53,6 +53,7 @@ def child_env(domain_id: int, **extra) -> dict:
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     env['PYTHONUNBUFFERED'] = '1'
+    env['PYTHONFAULTHANDLER'] = '1'     # a crash prints its Python stack into the logs
     if BOOTSTRAP_GUARD in env and not env.get('LD_LIBRARY_PATH'):
         del env[BOOTSTRAP_GUARD]  # let the bootstrapper compute LD_LIBRARY_PATH again
     env.update({k: str(v) for k, v in extra.items()})

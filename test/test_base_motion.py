@@ -19,9 +19,11 @@ Offline, for every scenario:
 Across processes: base_motion started with a duration publishes base/velocity,
 base/acceleration, base/fix and /clock, one each per sample, stamped start_time + k / rate to
 the nanosecond, with the scenario's values (to 1e-12: the same float operations), and exits by
-itself with code 0.
+itself with code 0; without start_time, sample 0 is stamped with the wall clock (the ROS
+clock) when it goes out.
 """
 import math
+import time
 
 from conftest import wait_for
 from geometry_msgs.msg import AccelStamped, TwistStamped
@@ -181,3 +183,21 @@ def test_base_motion_publishes_stamped_samples_and_exits(launch, ros):
         np.testing.assert_allclose([fix.latitude, fix.longitude], where(tau), rtol=0,
                                    atol=1e-12)
         assert fix.status.status >= NavSatFix().status.STATUS_FIX
+
+
+def test_base_motion_stamps_from_the_ros_clock_by_default(launch, ros):
+    """Without start_time, sample 0 carries the wall clock at publication, then k / rate."""
+    rate, duration = 20.0, 0.5
+    velocity = ros.collect(TwistStamped, 'base/velocity')
+    before = time.time_ns()
+    proc = launch('base_motion', '--ros-args', '-p', f'rate:={rate}', '-p',
+                  f'duration:={duration}', '-p', 'wait_for_subscribers:=1',
+                  '-p', 'settle_time:=0.2')
+    assert proc.wait(timeout=START_S + RUN_S) == 0, proc.logs()
+    after = time.time_ns()
+    n = int(duration * rate) + 1
+    wait_for(lambda: len(velocity) >= n, 10.0, f'{n} samples ({len(velocity)})')
+    ros.destroy(velocity.subscription)
+    stamps = [stamp_ns(m.header.stamp) for m in velocity]
+    assert before < stamps[0] < after          # the wall clock, not 0
+    assert [s - stamps[0] for s in stamps] == [round(k * 1e9 / rate) for k in range(n)]

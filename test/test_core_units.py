@@ -192,6 +192,48 @@ def test_gate_follows_a_change_of_rate():
     assert gate.nominal_rate_hz == pytest.approx(50.0)
 
 
+def test_gate_is_not_fooled_by_an_overflowing_queue():
+    """
+    A queue that overflows while the node falls behind: steps of 10 to 13 intervals, no single.
+
+    A 1 kHz stream (stamps exact), 300 samples in a row, then 200 steps of 10, 11, 12 or 13 ms
+    (what a depth-100 queue let through at the end of a live burst), then one after a pause:
+    every missing sample is counted.  Those loose steps cluster within 20 % but not within
+    5 %, so they are not taken for a new, slower rate (the gate counted 710 of 2139 when
+    it took them for one).
+    """
+    rng = np.random.default_rng(3)
+    steps = [1] * 300 + rng.integers(10, 14, size=200).tolist() + [40]
+    k = np.concatenate([[0], np.cumsum(steps)])
+    gate = Gate({}, {'max_gap': 1.0})
+    for j in k:
+        gate.push(VELOCITY, int(j) * 1_000_000, 5.0, 0.0, 0.0)
+    assert gate.counters['accepted'] == len(k)
+    assert gate.missing_estimated == int(k[-1]) + 1 - len(k)
+    assert gate.nominal_rate_hz == pytest.approx(1000.0, rel=1e-12)
+
+
+def test_gate_takes_a_steady_decimation_for_a_rate_unless_the_rate_is_given():
+    """
+    Only every 20th sample of a 1 kHz stream, 300 times in a row (a node steadily behind).
+
+    From the stamps alone that is a 50 Hz stream: the estimate counts the 19 lost per step
+    only until the window fills with 20 ms steps (documented); with ``input_rate`` 1000 Hz
+    every lost sample is counted.
+    """
+    steps = [1] * 100 + [20] * 300 + [1] * 10
+    k = np.concatenate([[0], np.cumsum(steps)])
+    lost = int(k[-1]) + 1 - len(k)
+    counts = {}
+    for rate in (0.0, 1000.0):
+        gate = Gate({}, {'max_gap': 1.0, 'input_rate': rate})
+        for j in k:
+            gate.push(VELOCITY, int(j) * 1_000_000, 5.0, 0.0, 0.0)
+        counts[rate] = gate.missing_estimated
+    assert counts[1000.0] == lost
+    assert counts[0.0] < lost / 2
+
+
 @pytest.mark.parametrize('keep', [0.9, 0.4, 0.15])
 def test_gate_estimates_sparse_losses(keep):
     """

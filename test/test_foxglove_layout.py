@@ -308,17 +308,17 @@ def test_diagnostics_panels(bag):
 
 def test_every_topic_and_field_exists_in_a_make_demo_bag(tmp_path, ros_domain_id):
     """
-    Run ``make demo``'s program for 10 simulated s; resolve the whole layout in its bags.
+    Run ``make demo``'s program for 50 simulated s; resolve the whole layout in its bags.
 
-    The demo leaves the node's recording and a replay of it; a topic may come from either
-    (/tf is in the replay, and in the recording when the node records it).
+    The demo leaves the node's recording and a (detuned) replay of it; a topic may come from
+    either (/tf is in the replay, and in the recording when the node records it).
     """
-    done = subprocess.run([sys.executable, '-m', 'gyro_platform.demo', '--duration', '10',
+    done = subprocess.run([sys.executable, '-m', 'gyro_platform.demo', '--periods', '0.01',
                            '--bags', str(tmp_path)], cwd=tmp_path, capture_output=True,
                           text=True, timeout=240, env=child_env(ros_domain_id, MPLBACKEND='Agg'))
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     recording = next(p for p in tmp_path.iterdir() if re.fullmatch(r'demo_[\d-]+', p.name))
-    bags = [Bag(recording), Bag(f'{recording}_replay')]
+    bags = [Bag(recording), Bag(f'{recording}_detuned')]
 
     def where(topic):
         found = [b for b in bags if topic in b.topics]

@@ -10,7 +10,7 @@ unusable orientation) go message by message through the reference gate
 batches through the production gate: identical counters, identical released samples (same
 stamps, in order), and states within 1e-12.
 """
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 from gyro_platform.core.gate import ACCELERATION, BAD_ORIENTATION, FIX, Gate, OTHER, VELOCITY
 from gyro_platform.core.kernel import layout as o
@@ -113,9 +113,9 @@ def random_stream(rng, n=1500, odometry=None):
     return kinds, stamps, vals
 
 
-def run_reference(params, kinds, stamps, vals):
+def run_reference(params, kinds, stamps, vals, limits=LIMITS):
     """Run the reference gate and the streaming simulator, message by message."""
-    pipe = SimulationPipeline(params, LIMITS)
+    pipe = SimulationPipeline(params, limits)
     states = []
     for kind, ns, v in zip(kinds, stamps, vals):
         if kind == VELOCITY:
@@ -130,9 +130,9 @@ def run_reference(params, kinds, stamps, vals):
     return pipe.counters, states
 
 
-def run_gate(params, kinds, stamps, vals, rng):
+def run_gate(params, kinds, stamps, vals, rng, limits=LIMITS):
     """Run the production gate, fed in random batches."""
-    gate = Gate(params, asdict(LIMITS))
+    gate = Gate(params, asdict(limits))
     kind = np.array(kinds, dtype=np.int8)
     ns = np.array(stamps, dtype=np.int64)
     vals = np.array(vals)
@@ -144,6 +144,26 @@ def run_gate(params, kinds, stamps, vals, rng):
     released = gate.flush()
     rows += list(zip(released.ns[:released.count].tolist(), released.rows[:released.count].copy()))
     return gate.counters, rows
+
+
+def test_given_input_rate_counts_like_the_reference_gate():
+    """
+    With input_rate given, both gates count the same losses, from the rate given.
+
+    At the stream's own rate (100 Hz) as many as estimated from the stamps; at 200 Hz each
+    10 ms step also counts one sample missing.
+    """
+    rng = np.random.default_rng(4)
+    stream = random_stream(rng)
+    missing = {}
+    for rate in (100.0, 200.0):
+        limits = replace(LIMITS, input_rate=rate)
+        py_counters, _ = run_reference({}, *stream, limits=limits)
+        c_counters, _ = run_gate({}, *stream, rng, limits=limits)
+        assert c_counters == py_counters
+        missing[rate] = py_counters['missing_estimated']
+    assert missing[100.0] == run_reference({}, *stream)[0]['missing_estimated'] > 0
+    assert missing[200.0] > missing[100.0] + 500
 
 
 @pytest.mark.parametrize('seed, params', [

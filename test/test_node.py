@@ -395,10 +395,12 @@ def test_samples_lost_before_the_node_are_counted(launch, io, ros):
     A burst of 5000 samples stamped 1 ms apart, 40 of them never sent (a recorder that
     dropped), the rest published at once, faster than the node may take them (its best-effort
     input queue may overflow too).  Then, after a pause, one more, so that losses at the end of
-    the burst show as well: accepted + missing_estimated = 5001, whatever the queue lost.
+    the burst show as well: accepted + missing_estimated = 5001, whatever the queue lost
+    (input_rate given: a queue that lets every 20th sample through for a while looks like a
+    50 Hz stream from the stamps alone, and the estimate then undercounts, as documented).
     """
     node = launch('gyro_platform_node', '--ros-args', '-p', 'diagnostics_period:=0.2',
-                  '-p', 'input_depth:=100')
+                  '-p', 'input_depth:=100', '-p', 'input_rate:=1000.0')
     io.wait_matched(node)
     n = 5000
     never_sent = set(range(1000, 1040, 2)) | set(range(3000, 3020))
@@ -417,6 +419,6 @@ def test_samples_lost_before_the_node_are_counted(launch, io, ros):
         return next((values_of(d) for d in reversed(io.diagnostics)
                      if values_of(d).get('last_sample_time_s') == repr(n / 1000)), None)
     diag = wait_for(closed, RUN_S, 'the closing sample', poll=0.2)
-    assert int(diag['accepted']) + int(diag['missing_estimated']) == n + 1
+    assert int(diag['accepted']) + int(diag['missing_estimated']) == n + 1, diag
     assert int(diag['missing_estimated']) >= len(never_sent)
     assert node.stop() == 0

@@ -162,11 +162,13 @@ def test_walk_through_runs_as_written(clone, capsys):
                                                           'track.png']
 
 
-def test_python_blocks_run():
+def test_python_blocks_run(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)        # the campaign example writes bags/study1
     blocks = _blocks(_text(), 'python')
-    assert blocks
+    assert len(blocks) >= 2
     for block in blocks:
         exec(compile(block, 'README.md', 'exec'), {})
+    assert os.path.isfile(os.path.join('bags', 'study1', 'summary.csv'))
 
 
 def test_readme_names_the_inputs_and_counters():

@@ -203,7 +203,7 @@ def test_replay_and_report_of_the_imported_track(imported, capsys):
     assert main(['report', str(tmp / 'out'), '-o', str(tmp / 'plots')]) == 0
     out = capsys.readouterr().out
     assert re.search(rf'^samples +{n}$', out, re.M)
-    assert re.search(r'^duration +299\.000 s$', out, re.M)
+    assert re.search(r'^duration +299\.000 s of sample time$', out, re.M)
     assert re.search(r'^base track from +/base/fix$', out, re.M)
     assert sorted(os.listdir(tmp / 'plots')) == ['error_angles.png', 'tilt.png', 'track.png']
 

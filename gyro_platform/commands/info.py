@@ -14,6 +14,8 @@ import datetime
 import os
 import struct
 
+from gyro_platform.bag.data_section import (DataSection, MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE,
+                                            OP_SCHEMA, parse_channel, parse_schema)
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import INCOMPLETE_KEY
 import numpy as np
@@ -72,11 +74,6 @@ class TopicStamps:
         return rate, 'stamps' if use_stamps else 'log time', times
 
 
-def _string(buf: bytes, o: int) -> tuple[str, int]:
-    (n,) = struct.unpack_from('<I', buf, o)
-    return bytes(buf[o + 4:o + 4 + n]).decode(), o + 4 + n
-
-
 def _field(head: np.ndarray, at: int, dtype: str) -> np.ndarray:
     """Return the 4-byte field at byte ``at`` of each row of ``head``, as int64."""
     return np.ascontiguousarray(head[:, at:at + 4]).view(dtype)[:, 0].astype(np.int64)
@@ -84,33 +81,24 @@ def _field(head: np.ndarray, at: int, dtype: str) -> np.ndarray:
 
 def scan_stamps(files: list[str]) -> dict[str, TopicStamps]:
     """Topic -> its header stamps and log times, streamed a chunk at a time."""
-    from gyro_platform.bag.chunks import (MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA,
-                                          record_buffers, scan_records)
     topics: dict[str, TopicStamps] = {}
     for file in files:
         schemas: dict[int, bool] = {}
         channels: dict[int, TopicStamps] = {}
-        for data in record_buffers(file):
-            buf = np.frombuffer(data, dtype=np.uint8)
-            cap = len(data) // 9 + 1
-            op = np.empty(cap, dtype=np.uint8)
-            off = np.empty(cap, dtype=np.int64)
-            length = np.empty(cap, dtype=np.int64)
-            count, _ = scan_records(buf, 0, len(data), op, off, length)
-            op, off, length = op[:count], off[:count], length[:count]
+        for records in DataSection(file).buffers():
+            data, buf = records.data, records.buf
+            op, off, length = records.op, records.off, records.length
             for r in np.flatnonzero((op == OP_SCHEMA) | (op == OP_CHANNEL)):
-                o = int(off[r]) + 9
-                if op[r] == OP_SCHEMA:
-                    (sid,) = struct.unpack_from('<H', data, o)
-                    _, o = _string(data, o + 2)
-                    encoding, o = _string(data, o)
-                    (n,) = struct.unpack_from('<I', data, o)
-                    schemas[sid] = has_header(encoding, data[o + 4:o + 4 + n])
-                else:
-                    cid, sid = struct.unpack_from('<HH', data, o)
-                    topic, _ = _string(data, o + 4)
-                    entry = topics.setdefault(topic, TopicStamps(schemas.get(sid, False)))
-                    channels[cid] = entry
+                try:
+                    if op[r] == OP_SCHEMA:
+                        sid, _, encoding, text = parse_schema(data, int(off[r]), int(length[r]))
+                        schemas[sid] = has_header(encoding, text)
+                    else:
+                        cid, sid, topic, _, _ = parse_channel(data, int(off[r]), int(length[r]))
+                        channels[cid] = topics.setdefault(topic,
+                                                          TopicStamps(schemas.get(sid, False)))
+                except (ValueError, UnicodeDecodeError, struct.error):
+                    continue          # a damaged declaration: its messages count as undeclared
             msgs = np.flatnonzero((op == OP_MESSAGE) & (length >= 22))
             if not msgs.size:
                 continue

@@ -32,18 +32,20 @@ when a newer velocity arrives; an acceleration that arrives after its velocity w
 ``late_acceleration``, one whose velocity never came within the last ACCEL_BUFFER
 accelerations is ``unmatched_acceleration``.
 
-Samples lost before the gate (a best-effort queue that overflowed, a recorder that dropped)
-leave steps of several nominal intervals between the velocity stamps.  ``missing_estimated``
-is the stream's span in nominal intervals, less the steps taken: round(span / nominal) -
-steps, per segment of one rate (a restart, or a rate slower by more than 20 %, starts a new
-segment).  The nominal interval is the mean of the single steps, those within ±50 % of a
-coarse nominal: the smallest cluster (three or more steps within 20 %) among the last
-STEP_WINDOW steps, recomputed every 16 steps.  A coarse nominal faster by more than 20 % than
-the last replaces it in the same segment (the last one was a multiple of the true interval,
-seen while only every other sample arrived).  It is exact for stamps of a fixed rate while a
-few single steps arrive in every STEP_WINDOW, and it counts the samples missing at the end of
-a burst once a later sample comes.  A lasting change to a slower rate counts as losses until
-fewer than three steps of the old rate remain among the last STEP_WINDOW.
+Samples lost before the gate (a best-effort queue that overflowed, a recorder that dropped) leave
+steps of several nominal intervals between the velocity stamps.  ``missing_estimated`` is the
+stream's span in nominal intervals, less the steps taken: round(span / nominal) - steps, per
+segment of one rate (a restart, or a rate slower by more than 20 %, starts a new segment; the
+slower rate must show as a tight cluster, steps within 5 %, because a queue that overflows while
+the node falls behind lets through steps of many intervals, 10, 11, 13 ms of a 1 ms stream, that
+cluster loosely).  The nominal interval is the mean of the single steps, those within ±50 % of a
+coarse nominal: the smallest cluster (three or more steps within 20 %) among the last STEP_WINDOW
+steps, recomputed every 16 steps.  A coarse nominal faster by more than 20 % than the last replaces
+it in the same segment (the last one was a multiple of the true interval, seen while only every
+other sample arrived).  It is exact for stamps of a fixed rate while a few single steps arrive in
+every STEP_WINDOW, and it counts the samples missing at the end of a burst once a later sample
+comes.  A lasting change to a slower rate counts as losses until fewer than three steps of the old
+rate remain among the last STEP_WINDOW.
 """
 from __future__ import annotations
 
@@ -94,7 +96,8 @@ WHY_STAMP, WHY_ORIENTATION = 11, 12
 # the stamps' steps: the coarse nominal, the steps noted, the current segment (its span, its
 # steps, the sum and count of its single steps), the missing samples of finished segments
 (G_COARSE, G_N_NOTED, G_SPAN, G_SEG_STEPS, G_ONE_SUM, G_ONE_N, G_MISSING_DONE) = range(16, 23)
-G_COUNT = 23
+G_GIVEN_NS = 23      # the nominal step of input_rate (ns), 0: estimated
+G_COUNT = 24
 G_ACC_NS = G_COUNT + len(COUNTERS)
 G_STEPS = G_ACC_NS + ACCEL_BUFFER     # the last STEP_WINDOW steps, a ring
 G_SIZE = G_STEPS + STEP_WINDOW
@@ -171,7 +174,8 @@ def _coarse_nominal(gi, count):
     """
     Find the smallest cluster of steps (three or more within 20 %) among the last ``count``.
 
-    Its middle value; the median when there is no cluster.
+    (its middle value, whether it is tight: within 5 %); (the median, False) when there is no
+    cluster.
     """
     window = np.empty(STEP_WINDOW, dtype=np.int64)
     for i in range(count):          # insertion sort
@@ -186,8 +190,8 @@ def _coarse_nominal(gi, count):
         while j + 1 < count and 5 * window[j + 1] <= 6 * window[i]:
             j += 1
         if j - i >= 2:
-            return window[(i + j) // 2]
-    return window[count // 2]
+            return window[(i + j) // 2], 20 * window[j] <= 21 * window[i]
+    return window[count // 2], False
 
 
 @jit_inline
@@ -207,14 +211,20 @@ def _note_step(gi, d):
     gi[G_N_NOTED] = n = n + 1
     gi[G_SPAN] += d
     gi[G_SEG_STEPS] += 1
+    if gi[G_GIVEN_NS] > 0:          # input_rate: the nominal step is known
+        gi[G_ONE_SUM] += gi[G_GIVEN_NS]
+        gi[G_ONE_N] += 1
+        return
     c = gi[G_COARSE]
     if c > 0 and c <= 2 * d <= 3 * c:
         gi[G_ONE_SUM] += d
         gi[G_ONE_N] += 1
     if n == 4 or n == 8 or n % 16 == 0:
-        new = _coarse_nominal(gi, min(n, STEP_WINDOW))
-        if c > 0 and 5 * new > 6 * c:     # slower by > 20 %: a new rate, a new segment
-            _fold_segment(gi)
+        new, tight = _coarse_nominal(gi, min(n, STEP_WINDOW))
+        if c > 0 and 5 * new > 6 * c:     # slower by > 20 %
+            if not tight:       # spread steps: what an overflowing queue lets through
+                return
+            _fold_segment(gi)   # a new rate, a new segment
             c = 0
         elif c > 0 and 5 * new < 4 * c:   # faster by > 20 %: the old one was a multiple
             c = 0
@@ -388,7 +398,8 @@ class Gate:
         Simulator parameters (``gyro_platform.core.parameters.CORE_PARAMETERS``).
     limits
         The gate's limits by name (``max_speed``, ``max_acceleration``, ``max_gap``,
-        ``max_bridge``, ``reset_threshold``); missing ones take their defaults.
+        ``max_bridge``, ``reset_threshold``, ``input_rate``); missing ones take their
+        defaults.
 
     """
 
@@ -405,6 +416,8 @@ class Gate:
         for slot, name in ((G_GAP_NS, 'max_gap'), (G_RESET_NS, 'reset_threshold'),
                            (G_BRIDGE_NS, 'max_bridge')):
             self._gi[slot] = round(lim[name] * NS_PER_S)
+        if lim['input_rate'] > 0:
+            self._gi[G_GIVEN_NS] = max(1, round(NS_PER_S / lim['input_rate']))
         # one event at a time (the node): no allocation per event
         self._one_kind = np.zeros(1, dtype=np.int8)
         self._one_ns = np.zeros(1, dtype=np.int64)

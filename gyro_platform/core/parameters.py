@@ -241,6 +241,10 @@ GATE_PARAMETERS: tuple[ParamSpec, ...] = (
        'A stamp that goes back by more than this (a looping bag) restarts the simulation with '
        'a warning; smaller backward steps are rejected.', low=0.0, high=1e9, open_low=True,
        structural=True),
+    _P('input_rate', 'float', 0.0, 'Hz',
+       "The velocity stream's nominal rate, for missing_estimated: 0 = estimate it from the "
+       'stamps (exact while a few consecutive samples arrive in every 64); > 0 = this rate, '
+       'exact for any pattern of loss.', low=0.0, high=1e6, structural=True),
 )
 
 

@@ -9,9 +9,12 @@ Publishes, at ``rate`` Hz of scenario time, for the scenario ``scenario`` of
 * ``base/fix`` (sensor_msgs/msg/NavSatFix): latitude/longitude in deg, altitude 0 m;
 * ``/clock`` (rosgraph_msgs/msg/Clock) when ``publish_clock`` is true.
 
-Sample k is stamped ``start_time + k / rate`` (the scenario's own time; no wall clock in the
-data).  Wall-clock pacing is ``rate * time_scale`` samples per second (absolute deadlines, no
-drift), except after a stall of this process (a busy machine): then at most
+Sample k is stamped ``t0 + k / rate``: ``t0`` is the node's ROS clock when the first sample
+goes out (the wall clock, or ``/clock`` under ``use_sim_time``), so that the samples mix with
+other nodes, TF and Foxglove; ``start_time`` >= 0 sets ``t0`` instead (a reproducible run).
+The stamps advance in scenario time, ``time_scale`` times faster than the clock.
+Wall-clock pacing is ``rate * time_scale`` samples per second (absolute deadlines, no drift),
+except after a stall of this process (a busy machine): then at most
 :data:`MAX_BURST_S` of the backlog goes out back to back and the schedule slips by the rest,
 because a burst of hundreds of samples overflows the transport of a best-effort subscriber
 (the node), which then loses them all; the stamps are unaffected.  ``duration`` > 0 ends the
@@ -52,7 +55,9 @@ BASE_MOTION_PARAMETERS: tuple[ParamSpec, ...] = (
     _P('time_scale', 'float', 1.0, '-',
        'Scenario seconds per wall second (> 1 runs faster than real time).', low=0.0,
        high=1e6, open_low=True, structural=True),
-    _P('start_time', 'float', 0.0, 's', 'Stamp of the first sample.', low=0.0, high=4e9,
+    _P('start_time', 'float', -1.0, 's',
+       'Stamp of the first sample; negative (the default) = the ROS clock when the first sample '
+       'goes out (wall time, or /clock under use_sim_time).', low=-1.0, high=4e9,
        structural=True),
     _P('publish_clock', 'bool', False, '-', 'Publish /clock with the sample stamps.',
        structural=True),
@@ -126,6 +131,8 @@ class BaseMotionNode(Node):
                           if self.values['publish_clock'] else None)
         self.published = 0
         self.slipped_s = 0.0
+        self.t0_ns = (round(self.values['start_time'] * 1e9)
+                      if self.values['start_time'] >= 0 else None)
 
     def _matched(self) -> int:
         """Count the subscribers matched on every sample topic (the least of them)."""
@@ -149,7 +156,9 @@ class BaseMotionNode(Node):
         """Publish sample k (scenario time k / rate)."""
         rate, frame = self.values['rate'], self.values['frame_id']
         tau = k / rate
-        stamp_ns = round(self.values['start_time'] * 1e9) + round(k * 1e9 / rate)
+        if self.t0_ns is None:          # the ROS clock, read once: then scenario time
+            self.t0_ns = max(self.get_clock().now().nanoseconds, 0)
+        stamp_ns = self.t0_ns + round(k * 1e9 / rate)
         stamp = nanoseconds_to_stamp(stamp_ns)
         if self.pub_clock is not None:
             self.pub_clock.publish(Clock(clock=stamp))
@@ -228,7 +237,8 @@ def build_parser():
     return parser('base_motion',
                   'Publish a base-motion scenario for gyro_platform_node: base/velocity '
                   '(TwistStamped), base/acceleration (AccelStamped) and base/fix (NavSatFix) '
-                  'at the given rate (Hz of scenario time), stamped start_time + k/rate.',
+                  'at the given rate (Hz of scenario time), stamped t0 + k/rate (t0: the ROS '
+                  'clock at the first sample, or start_time).',
                   BASE_MOTION_PARAMETERS, EXAMPLES)
 
 

@@ -8,6 +8,7 @@ unexpected.
 """
 from __future__ import annotations
 
+import signal
 import sys
 from typing import Callable, Sequence
 
@@ -16,6 +17,7 @@ from gyro_platform.core.parameters import ParameterError
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import uninstall_signal_handlers
 
 EXIT_OK, EXIT_FAILURE, EXIT_PARAMETER = 0, 1, 2
 
@@ -66,10 +68,33 @@ def spin(node, use_events_executor: bool = False) -> None:
         else:
             executor.spin()
     finally:
+        quiet_signals()
         # Detach the node before the executor goes: the EventsExecutor keeps raw handles of
         # its entities, and destroying the node under it can crash the process at exit.
         executor.remove_node(node)
         executor.shutdown(timeout_sec=1.0)
+
+
+def _late_signal(signum, _frame) -> None:
+    print(f'{signal.Signals(signum).name}: already stopping, finishing the recording first',
+          file=sys.stderr, flush=True)
+
+
+def quiet_signals() -> None:
+    """
+    Stop rclpy's signal thread before the executor goes; later SIGINT/SIGTERM only say so.
+
+    rclpy's signal thread wakes the executors by triggering their guard conditions from a
+    lock-free list (rclpy ``signal_handler.cpp``) while the main thread, woken by the same
+    signal, unregisters and destroys them: a use after free that crashed the node with SIGSEGV
+    at shutdown in about one stop in ten under load (core dump: ``rcl_trigger_guard_condition``
+    in that thread).  Uninstalling rclpy's handlers joins the thread.  A second Ctrl-C while
+    the recording closes is then answered with a line, not a KeyboardInterrupt in the middle
+    of writing the bag's summary.  Call from the main thread.
+    """
+    uninstall_signal_handlers()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _late_signal)
 
 
 def params_files(args: Sequence[str]) -> tuple[list[str], str | None]:

@@ -18,9 +18,8 @@ import time
 
 from gyro_platform.bag.schemas import message_class, SchemaError
 from gyro_platform.bag.writer import BagExistsError, BagWriteError, BagWriter
-from gyro_platform.ros.usage import HelpRow, parser as usage_parser
-import rclpy
-from rclpy.executors import ExternalShutdownException
+from gyro_platform.ros.process import run_process, spin
+from gyro_platform.ros.usage import HelpRow, non_ros_args, parser as usage_parser
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -124,34 +123,37 @@ class Recorder(Node):
                                    f'{self.writer.bag_dir}')
 
 
-def main(argv=None) -> int:
-    """Console script ``recorder``."""
-    argv = sys.argv if argv is None else argv
-    ros_args = rclpy.utilities.remove_ros_args(argv)
+def build_parser():
+    """Return the argument parser of ``recorder`` (its help lists every parameter)."""
     parser = usage_parser('recorder', DESCRIPTION, RECORDER_PARAMETERS, EXAMPLES)
     parser.add_argument('-t', '--topic', action='append', default=[], help='topic to record '
                         '(repeat for several); default: the topics parameter')
     parser.add_argument('-o', '--output', default=None,
                         help='bag folder to create (default: bag_path parameter, else '
                              'bags/recording_<time>)')
-    args = parser.parse_args(ros_args[1:])
-    rclpy.init(args=argv)
-    node = None
+    return parser
+
+
+def _body(own_args: list[str]) -> int:
+    args = build_parser().parse_args(own_args)
     try:
         node = Recorder(args.topic, args.output)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     except (BagExistsError, BagWriteError, ValueError) as err:
         print(f'recorder: error: {err}', file=sys.stderr)
         return 2
+    try:
+        spin(node)
     finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        node.close()
+        node.destroy_node()
     return 0
+
+
+def main(argv=None) -> int:
+    """Console script ``recorder``; ``--help`` prints it and exits before ROS starts."""
+    argv = sys.argv if argv is None else argv
+    build_parser().parse_args(non_ros_args(argv))
+    return run_process('recorder', _body, argv)
 
 
 if __name__ == '__main__':

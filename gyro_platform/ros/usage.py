@@ -86,9 +86,21 @@ def parser(prog: str, description: str, specs: Sequence, epilog: str = ''
 
 
 def non_ros_args(argv: Sequence[str]) -> list[str]:
-    """Return the arguments after the program name outside ``--ros-args ... [--]``."""
-    from rclpy.utilities import remove_ros_args
-    return list(remove_ros_args(args=list(argv)))[1:]
+    """
+    Return the arguments after the program name outside ``--ros-args ... [--]``.
+
+    rcl's rule, without rcl: rclpy's ``remove_ros_args`` also parses every ``--params-file``
+    and raises on a bad one before the node could say which file is wrong and why.
+    """
+    kept, inside = [], False
+    for arg in list(argv)[1:]:
+        if arg == '--ros-args':
+            inside = True
+        elif inside and arg == '--':
+            inside = False
+        elif not inside:
+            kept.append(arg)
+    return kept
 
 
 def readme_tables() -> dict[str, str]:

@@ -48,6 +48,7 @@ class GateLimits:
     max_gap: float = 1.0
     reset_threshold: float = 1.0
     max_bridge: float = 600.0
+    input_rate: float = 0.0
 
 
 @dataclass
@@ -125,16 +126,16 @@ class InputGate:
         return out
 
     @staticmethod
-    def _cluster(steps: list[int]) -> int:
-        """Return the middle of the smallest cluster: three or more sorted steps within 20 %."""
+    def _cluster(steps: list[int]) -> tuple[int, bool]:
+        """Return (the middle of the smallest cluster of 3+ steps within 20 %, within 5 %?)."""
         w = sorted(steps)
         for i in range(len(w)):
             j = i
             while j + 1 < len(w) and 5 * w[j + 1] <= 6 * w[i]:
                 j += 1
             if j - i >= 2:
-                return w[(i + j) // 2]
-        return w[len(w) // 2]
+                return w[(i + j) // 2], 20 * w[j] <= 21 * w[i]
+        return w[len(w) // 2], False
 
     def _segment_missing(self) -> int:
         if not self._singles:
@@ -150,13 +151,18 @@ class InputGate:
         """Note a step: the span in nominal intervals, less the steps (see the gate docstring)."""
         self._steps.append(step)
         self._segment.append(step)
+        if self.limits.input_rate > 0:              # the nominal step is given
+            self._singles.append(max(1, round(1e9 / self.limits.input_rate)))
+            return
         c = self._coarse
         if c and c <= 2 * step <= 3 * c:
             self._singles.append(step)
         n = len(self._steps)
         if n in (4, 8) or n % 16 == 0:
-            new = self._cluster(self._steps[-STEP_WINDOW:])
-            if c and 5 * new > 6 * c:          # slower: a new segment
+            new, tight = self._cluster(self._steps[-STEP_WINDOW:])
+            if c and 5 * new > 6 * c:          # slower: a new segment, if a tight cluster
+                if not tight:
+                    return
                 self._fold()
                 c = 0
             elif c and 5 * new < 4 * c:        # faster: the same segment, a finer nominal
