@@ -3,10 +3,13 @@ The ``gyro-platform`` command: its subcommands live in :mod:`gyro_platform.comma
 
 Every error the user can cause (missing or damaged bag, bad parameter file, existing output)
 is printed as one line ``gyro-platform: error: ...`` with exit status 2; nothing is overwritten.
+A closed output pipe (``gyro-platform info BAG | head``) ends the command quietly with 141.
 """
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 
 from gyro_platform.bag.reader import BagReadError
@@ -40,6 +43,11 @@ def main(argv=None) -> int:
         parser.exit(2, f'gyro-platform: error: {err}\n')
     except KeyboardInterrupt as err:
         parser.exit(130, f'gyro-platform: {err or "interrupted"}\n')
+    except BrokenPipeError:
+        # the reader went away (``| head``): stop quietly, as a shell tool does, with the
+        # status of SIGPIPE; stdout goes to /dev/null so the exit's flush does not raise again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except OSError as err:
         parser.exit(2, f'gyro-platform: error: {err}\n')
 

@@ -1362,7 +1362,7 @@ FAST_KINDS = ('truncate_header', 'truncate_chunk', 'truncate_footer', 'truncate_
               'stamp_nanosec_big_acceleration', 'nonfinite_nan_velocity',
               'duplicate_velocity', 'reorder_swap_velocity', 'meta_missing', 'meta_not_utf8',
               'meta_invalid_yaml', 'meta_info_list', 'meta_paths_missing_file',
-              'meta_storage_sqlite3')
+              'meta_storage_sqlite3', 'channel_redeclared', 'channel_late')
 
 
 def fast_corpus(seed: int, folder: str) -> Iterator[tuple[str, str, str]]:
@@ -1411,7 +1411,8 @@ class Counts:
 
     per_topic: dict = field(default_factory=dict)     # topic -> messages on declared channels
     decodable: dict = field(default_factory=dict)     # topic -> messages rosbags decodes
-    undeclared: int = 0                               # messages on undeclared channel ids
+    undeclared: int = 0                               # messages on ids declared nowhere
+    late: dict = field(default_factory=dict)          # topic -> messages before its Channel
     strays: int = 0                                   # records that do not belong or parse
     skipped_chunks: int = 0                           # chunks that do not decompress
     complete: bool = True                             # framing held up to the footer
@@ -1469,11 +1470,13 @@ def independent_counts(bag: str, decode_topics: dict | None = None) -> Counts:
                 cid = struct.unpack_from('<H', body)[0]
                 topic = channels.get(cid)
                 if topic is None:
-                    result.undeclared += 1
+                    late.append(cid)    # its Channel may come later in the file
                     return
                 result.per_topic[topic] = result.per_topic.get(topic, 0) + 1
                 if topic in decode_topics and decodes(body[22:], decode_topics[topic]):
                     result.decodable[topic] = result.decodable.get(topic, 0) + 1
+
+        late: list[int] = []
 
         records, stop = split_records(data, 8, len(data))
         ended = False
@@ -1508,6 +1511,14 @@ def independent_counts(bag: str, decode_topics: dict | None = None) -> Counts:
                 take(op, body, _TOP_LEVEL)
         if not ended:
             result.complete = False
+        # a message whose Channel comes later in the file (against the MCAP spec) belongs to
+        # that topic: a reader may take it (in the same buffer) or drop it and say so
+        for cid in late:
+            topic = channels.get(cid)
+            if topic is None:
+                result.undeclared += 1
+            else:
+                result.late[topic] = result.late.get(topic, 0) + 1
     return result
 
 

@@ -1,5 +1,8 @@
 """`gyro-platform info`: rates from the header stamps, times as ISO 8601 and seconds."""
+import os
 import re
+import subprocess
+import sys
 
 from gyro_platform.bag.writer import BagWriter, INCOMPLETE_KEY
 from gyro_platform.cli import main
@@ -65,3 +68,18 @@ def test_header_detection_and_iso():
     assert not has_header('ros2idl', b'std_msgs/Header header\n')
     assert iso(0) == '1970-01-01T00:00:00.000Z'
     assert iso(1_750_000_000_123_456_789) == '2025-06-15T15:06:40.123Z'
+
+
+def test_a_closed_pipe_ends_quietly(tmp_path):
+    """``gyro-platform info BAG | head``: the reader is gone; no traceback, no error, 141."""
+    _bag(tmp_path / 'b')
+    read_end, write_end = os.pipe()
+    os.close(read_end)                      # every write of the command fails with EPIPE
+    try:
+        done = subprocess.run([os.path.join(os.path.dirname(sys.executable), 'gyro-platform'),
+                               'info', str(tmp_path / 'b')], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert done.returncode == 141, done.stderr
+    assert done.stderr == ''

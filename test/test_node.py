@@ -396,15 +396,26 @@ def test_samples_lost_before_the_node_are_counted(launch, io, ros):
     dropped), the rest published at once, faster than the node may take them (its best-effort
     input queue may overflow too).  Then, after a pause, one more, so that losses at the end of
     the burst show as well: accepted + missing_estimated = 5001, whatever the queue lost
-    (input_rate given: a queue that lets every 20th sample through for a while looks like a
-    50 Hz stream from the stamps alone, and the estimate then undercounts, as documented).
+    after sample 0, which is sent until it arrives (nothing can count losses before the first
+    stamp).  input_rate is given: a queue that lets every 20th sample through for a while
+    looks like a 50 Hz stream from the stamps alone, and the estimate then undercounts, as
+    documented.
     """
     node = launch('gyro_platform_node', '--ros-args', '-p', 'diagnostics_period:=0.2',
                   '-p', 'input_depth:=100', '-p', 'input_rate:=1000.0')
     io.wait_matched(node)
     n = 5000
     never_sent = set(range(1000, 1040, 2)) | set(range(3000, 3020))
-    for k in range(n):
+
+    def arrived(k):     # send sample k until the node has taken it (it is best effort)
+        def taken():
+            io.send_velocity(None, [10.0, 0.0, 0.0],
+                             stamp=Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000))
+            return next((values_of(d) for d in reversed(io.diagnostics)
+                         if values_of(d).get('last_sample_time_s') == repr(k / 1000)), None)
+        return wait_for(taken, RUN_S, f'sample {k} taken', poll=0.2)
+    arrived(0)      # the stamps count what is lost after the first sample, not before it
+    for k in range(1, n):
         if k in never_sent:
             continue
         stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
@@ -412,13 +423,7 @@ def test_samples_lost_before_the_node_are_counted(launch, io, ros):
     io.wait_diagnostics(lambda d: values_of(d).get('input_rate_hz') == '0.000'
                         and values_of(d).get('received') != '0', 'the burst to end',
                         timeout=RUN_S)
-    closing = Time(sec=n // 1000, nanosec=0)    # sent until it arrives: it is best effort
-
-    def closed():
-        io.send_velocity(None, [10.0, 0.0, 0.0], stamp=closing)
-        return next((values_of(d) for d in reversed(io.diagnostics)
-                     if values_of(d).get('last_sample_time_s') == repr(n / 1000)), None)
-    diag = wait_for(closed, RUN_S, 'the closing sample', poll=0.2)
+    diag = arrived(n)
     assert int(diag['accepted']) + int(diag['missing_estimated']) == n + 1, diag
     assert int(diag['missing_estimated']) >= len(never_sent)
     assert node.stop() == 0

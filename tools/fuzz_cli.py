@@ -22,24 +22,24 @@ a subprocess with a timeout.  Classes:
 ``messy``
     nonzero exit otherwise (several lines, no prefix, or nothing).
 ``silent_loss``
-    ``replay`` exited 0 but lost data without saying so.  The reference is
-    :func:`bag_fuzz.independent_counts`: an own record parser (no CRC checks, chunks that do
-    not decompress skipped, a file read until its framing breaks) and rosbags' CDR
-    deserializer.  Loss is any of: (a) ``V > S + R`` where V = input velocity messages that
-    rosbags decodes, S = ``/platform/tilt`` messages in the output, R = the velocity
-    rejections the summary prints (``rejected_*`` gate counters except fix and acceleration,
-    ``rejected_nonfinite`` counted whole, so R is an upper bound); (b) fewer copies of an
-    input topic in the output than input messages on its declared channels, or than the
-    input's own summary (Statistics) counts for it; (c) input messages on undeclared channel
-    ids; (d) fewer output states than the replay summary claims, or an output without a
-    footer.  The input's summary counts of (b) are used only when its data section shows
-    damage (framing that breaks before DataEnd, chunks that do not decompress, messages on
-    undeclared channels, records out of place or not parsing as their opcode says): a
-    summary that merely disagrees with an intact data section is wrong metadata, and damage
-    that loses nothing is no loss.  (b)-(c) are excused when stdout/stderr mention the loss
-    (``skipped``, ``dropped``, ``ignored``, ``undeclared``, ``lost``...); (a) also when
-    the printed counters cover it.  (A run that stays ``ok`` while its input was damaged is
-    not a failure: the damage may be harmless, e.g. an empty schema text.)
+    ``replay`` exited 0 but lost data without saying so. The reference is
+    :func:`bag_fuzz.independent_counts`: an own record parser (no CRC checks, chunks that do not
+    decompress skipped, a file read until its framing breaks) and rosbags' CDR deserializer. Loss
+    is any of: (a) ``V > S + R`` where V = input velocity messages that rosbags decodes, S =
+    ``/platform/tilt`` messages in the output, R = the velocity rejections the summary prints
+    (``rejected_*`` gate counters except fix and acceleration, ``rejected_nonfinite`` counted
+    whole, so R is an upper bound); (b) fewer copies of an input topic in the output than input
+    messages on its declared channels, or than the input's own summary (Statistics) counts for it;
+    (c) input messages on undeclared channel ids, or messages before their topic's Channel record
+    that the output does not hold (a reader may take them or drop them and say so); (d) fewer
+    output states than the replay summary claims, or an output without a footer. The input's
+    summary counts of (b) are used only when its data section shows damage (framing that breaks
+    before DataEnd, chunks that do not decompress, messages on undeclared channels, records out of
+    place or not parsing as their opcode says): a summary that merely disagrees with an intact data
+    section is wrong metadata, and damage that loses nothing is no loss. (b)-(c) are excused when
+    stdout/stderr mention the loss (``skipped``, ``dropped``, ``ignored``, ``undeclared``,
+    ``lost``...); (a) also when the printed counters cover it. (A run that stays ``ok`` while its
+    input was damaged is not a failure: the damage may be harmless, e.g. an empty schema text.)
 ``looks_complete_after_failure``
     ``replay`` exited nonzero but its output folder has ``metadata.yaml`` and an MCAP that
     ends with a footer and the magic: it reads as a complete bag.
@@ -223,11 +223,16 @@ def silent_loss(input_path: str, output: str, r: dict) -> list[str]:
         if inp.undeclared:
             reasons.append(f'undeclared: {inp.undeclared} input messages on undeclared '
                            'channels dropped')
+        late = sum(max(0, inp.per_topic.get(topic, 0) + n - out.per_topic.get(topic, 0))
+                   for topic, n in inp.late.items() if topic not in bag_fuzz.PLATFORM_TOPICS)
+        if late:
+            reasons.append(f'late: {late} input messages before their Channel record dropped')
         # the input's own summary counts are evidence only when its data section is damaged
         damage = [what for what, seen in (
             ('its framing breaks before DataEnd', not inp.complete),
             (f'{inp.skipped_chunks} chunks do not decompress', inp.skipped_chunks),
             (f'{inp.undeclared} messages on undeclared channels', inp.undeclared),
+            (f'{sum(inp.late.values())} messages before their Channel', inp.late),
             (f'{inp.strays} records out of place or unparsable', inp.strays)) if seen]
         for topic, n in sorted(claims.items() if damage else ()):
             copied = out.per_topic.get(topic, 0)

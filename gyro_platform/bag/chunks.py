@@ -22,7 +22,7 @@ from gyro_platform.bag.cdr import (BAD_QUATERNION, CORRUPT, decode_at, DECODED, 
                                    put_u64, STAMPED_VECTOR, u16, u64)
 from gyro_platform.bag.data_section import (MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA,
                                             parse_channel, parse_schema, Records)
-from gyro_platform.bag.errors import BagReadError
+from gyro_platform.bag.errors import BagReadError, channel_redeclared
 from gyro_platform.core.gate import ACCELERATION, BAD_ORIENTATION, FIX, OTHER, VELOCITY
 from gyro_platform.core.kernel.jit import jit, jit_inline
 import numpy as np
@@ -137,8 +137,7 @@ class ChunkDecoder:
                                f'bag repair {self.file}') from None
         known = self.topic_of.get(cid)
         if known is not None and known != topic:
-            raise BagReadError(f'{self.file}: channel {cid} is declared twice, as {known} and '
-                               f'as {topic}; try: gyro-platform bag repair {self.file}')
+            raise channel_redeclared(self.file, cid, known, topic)
         if encoding != 'cdr':
             raise BagReadError(f'{self.file}: topic {topic} has message encoding '
                                f"'{encoding}', only cdr is supported")

@@ -14,7 +14,7 @@ from typing import Iterable, Iterator, NamedTuple
 
 from gyro_platform.bag.data_section import (DataSection, MAGIC, message_fields, OP_CHANNEL,
                                             OP_MESSAGE, OP_SCHEMA, parse_channel, parse_schema)
-from gyro_platform.bag.errors import BagReadError
+from gyro_platform.bag.errors import BagReadError, channel_redeclared
 from gyro_platform.bag.schemas import message_class, SchemaError
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
@@ -230,9 +230,7 @@ def _scan_file(file: str):
                 raise BagReadError(f'{file}: corrupt MCAP data ({err}); try: gyro-platform '
                                    f'bag repair {file}') from None
             if topics.get(cid, topic) != topic:
-                raise BagReadError(f'{file}: channel {cid} is declared twice, as '
-                                   f'{topics[cid]} and as {topic}; try: gyro-platform bag '
-                                   f'repair {file}')
+                raise channel_redeclared(file, cid, topics[cid], topic)
             if encoding != 'cdr':
                 raise BagReadError(f'{file}: topic {topic} has message encoding '
                                    f"'{encoding}', only cdr is supported")

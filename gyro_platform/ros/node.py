@@ -30,6 +30,7 @@ Recording (``record: true``)
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -39,7 +40,7 @@ from gyro_platform.bag.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN, hea
 from gyro_platform.bag.inputs import foreign_decoder, INPUT_LAYOUTS
 from gyro_platform.bag.schemas import full_definition, message_class
 from gyro_platform.config import (core_params, gate_values, imu_covariances, NODE_BY_NAME,
-                                  NODE_NAME)
+                                  NODE_NAME, NODE_PARAMETERS)
 from gyro_platform.core.gate import ACCELERATION, BAD_ORIENTATION, FIX, Gate, VELOCITY
 from gyro_platform.core.instrument_errors import Applied, applied, mean_applied
 from gyro_platform.core.kernel.layout import C_ERRORS, O_H, O_N, O_NORM, O_TILT, OUT_SIZE
@@ -49,6 +50,7 @@ from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
 from gyro_platform.ros.params import declare_node_parameters, unknown_overrides
 from gyro_platform.ros.process import run_process, spin
 from gyro_platform.ros.recording import NodeRecording
+from gyro_platform.ros.usage import non_ros_args, parser as usage_parser
 from gyro_platform.topics import (ACCELERATION_TOPIC, ACCELERATION_TYPE, DIAGNOSTICS_TOPIC,
                                   DIAGNOSTICS_TYPE, FIX_TOPIC, FIX_TYPE, OUTPUT_QOS,
                                   PLATFORM_TOPICS, PLATFORM_TYPES, TF_MSG_TEXT, TF_TOPIC,
@@ -371,8 +373,6 @@ def _warm_up(params: dict, limits: dict) -> None:
 
 def parse_args(args: list[str]) -> argparse.Namespace:
     """Non-ROS command-line options (ROS ones go after ``--ros-args``); -h lists both."""
-    from gyro_platform.config import NODE_PARAMETERS
-    from gyro_platform.ros.usage import parser as usage_parser
     parser = usage_parser(
         NODE_NAME, 'Gyro platform simulator node: base motion in (base/velocity, '
         'base/acceleration, base/fix), platform orientation, error and tilt out, /diagnostics; '
@@ -417,8 +417,6 @@ def _ground_truth(now: Applied, before: Applied) -> dict:
 
 def main(argv=None) -> int:
     """Console script ``gyro_platform_node``; ``--help`` prints it and exits before ROS starts."""
-    import sys
-    from gyro_platform.ros.usage import non_ros_args
     argv = sys.argv if argv is None else argv
     parse_args(non_ros_args(argv))
     return run_process(NODE_NAME, _body, argv, node_name=NODE_NAME)

@@ -11,6 +11,8 @@ from the same rows (:func:`markdown_table`, checked by ``test/test_readme.py``).
 from __future__ import annotations
 
 import argparse
+import re
+import sys
 import textwrap
 from typing import NamedTuple, Sequence
 
@@ -116,7 +118,6 @@ def readme_tables() -> dict[str, str]:
 
 def update_readme(path: str) -> None:
     """Rewrite the blocks between ``<!-- NAME -->`` and ``<!-- /NAME -->`` in ``path``."""
-    import re
     with open(path, encoding='utf-8') as f:
         text = f.read()
     for name, table in readme_tables().items():
@@ -129,6 +130,5 @@ def update_readme(path: str) -> None:
 
 
 if __name__ == '__main__':  # python -m gyro_platform.ros.usage README.md: refresh the tables
-    import sys
     from gyro_platform.ros import usage   # the package's module, whose HelpRow the rows use
     usage.update_readme(sys.argv[1] if len(sys.argv) > 1 else 'README.md')

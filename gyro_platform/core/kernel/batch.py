@@ -16,12 +16,12 @@ import math
 from gyro_platform.core.kernel.jit import jit, jit_inline, jit_parallel, prange
 from gyro_platform.core.kernel.kinematics import attitude_kinematics, degrees_lat_lon
 from gyro_platform.core.kernel.layout import (
-    C_FORM, CFG_SIZE, GYROCOMPASS, KIN_SIZE, M_COUNT, M_ERRVAL, M_STARTED, M_T, NOISE_SIZE, OK,
-    OUT_SIZE, STAGES,
+    C_DRIFT, C_ERRORS, C_FORM, CFG_SIZE, GYROCOMPASS, KIN_SIZE, M_COUNT, M_ERRVAL, M_STARTED,
+    M_T, NOISE_SIZE, OK, OUT_SIZE, STAGES,
 )
 from gyro_platform.core.kernel.step import (
-    begin_sample, check_sample, checked_step, config_tuple, end_sample, error_step,
-    first_attitude, initial_attitude_state, outputs, track_step,
+    attitude_step, begin_sample, check_sample, checked_step, config_tuple, end_sample,
+    error_step, first_attitude, initial_attitude_state, outputs, track_step,
 )
 import numpy as np
 
@@ -247,23 +247,47 @@ def set_member_noise(noise, k, ns):
         noise[q, k] = ns[q]
 
 
+@jit_inline
+def _plain_steps(cf, form, cfg_t, z, noise, best, h, kins):
+    """Step the members without instrument errors: :func:`attitude_step` as in error_step."""
+    for k in range(MEMBER_CHUNK):
+        y, e = attitude_step(member_config(cf, form, cfg_t, k), member_state(z, k), h, kins,
+                             cfg_t[C_DRIFT + 2, k] + noise[6, k])
+        set_member_state(z, k, y)
+        best[2, k] = max(best[2, k], e)
+
+
+@jit_inline
+def _error_steps(cf, form, cfg_t, z, noise, best, h, kins):
+    """Step the members with their instrument errors (:func:`error_step`)."""
+    for k in range(MEMBER_CHUNK):
+        y, e, ns, _, _ = error_step(member_config(cf, form, cfg_t, k), member_state(z, k),
+                                    member_noise(noise, k), h, kins, form == 1.0)
+        set_member_state(z, k, y)
+        set_member_noise(noise, k, ns)
+        best[2, k] = max(best[2, k], e)
+
+
 @jit
-def advance_steps(cf, cfg_t, z, noise, best, h, kins):
-    """One RK4 step (:func:`error_step`) of a chunk's members: the vectorised loop."""
+def advance_steps(cf, cfg_t, z, noise, best, h, kins, errors):
+    """
+    One RK4 step of a chunk's members: the vectorised loop.
+
+    ``form`` is a literal at each call (the branches on it fold away).  ``errors``: whether
+    any member of the chunk has instrument errors; without, the loop calls
+    :func:`attitude_step` as :func:`error_step` does for such a member (the same arithmetic,
+    the same bits) but with no branch per member, so that it stays straight-line and
+    vectorises across the chunk (about 3 times the platform-steps/s).
+    """
     if cf[C_FORM] == GYROCOMPASS:
-        for k in range(MEMBER_CHUNK):
-            y, e, ns, _, _ = error_step(member_config(cf, 1.0, cfg_t, k), member_state(z, k),
-                                        member_noise(noise, k), h, kins, h > 0.0)
-            set_member_state(z, k, y)
-            set_member_noise(noise, k, ns)
-            best[2, k] = max(best[2, k], e)
+        if errors:
+            _error_steps(cf, 1.0, cfg_t, z, noise, best, h, kins)
+        else:
+            _plain_steps(cf, 1.0, cfg_t, z, noise, best, h, kins)
+    elif errors:
+        _error_steps(cf, 0.0, cfg_t, z, noise, best, h, kins)
     else:
-        for k in range(MEMBER_CHUNK):
-            y, e, ns, _, _ = error_step(member_config(cf, 0.0, cfg_t, k), member_state(z, k),
-                                        member_noise(noise, k), h, kins, h < 0.0)
-            set_member_state(z, k, y)
-            set_member_noise(noise, k, ns)
-            best[2, k] = max(best[2, k], e)
+        _plain_steps(cf, 0.0, cfg_t, z, noise, best, h, kins)
 
 
 @jit
@@ -291,6 +315,9 @@ def advance_chunk(c, cfgs, cfg_t, z, noise, status, fail, kin, info, init_kin, o
     m0 = c * MEMBER_CHUNK
     real = min(MEMBER_CHUNK, m_count - m0)  # members past m_count only pad the chunk
     cf = config_row(cfgs, m0)
+    errors = False
+    for k in range(MEMBER_CHUNK):
+        errors = errors or cfg_t[C_ERRORS, k] != 0.0
     for s in range(count):
         i = o0 + s
         if i == 0:
@@ -310,7 +337,7 @@ def advance_chunk(c, cfgs, cfg_t, z, noise, status, fail, kin, info, init_kin, o
             h = info[s, I_H]
             r = int(info[s, I_K])
             for j in range(n):
-                advance_steps(cf, cfg_t, z, noise, best, h, kin_rows(kin, r + j))
+                advance_steps(cf, cfg_t, z, noise, best, h, kin_rows(kin, r + j), errors)
         track_max_tilt(z, best, i)
         if keep == 2 or s == count - 1:
             for k in range(real):

@@ -4,7 +4,7 @@ The one switch between compiled and plain-Python kernels.
 Every kernel function is decorated with :data:`jit` (or :data:`jit_inline`, :data:`jit_parallel`).
 With numba importable they are compiled on first use and cached next to their source
 (``cache=True``), so later processes load machine code.  Without numba the decorators return
-the functions unchanged: the same scalar code runs as plain Python (about 500 times slower),
+the functions unchanged: the same scalar code runs as plain Python (about 200 times slower),
 and one warning says so.
 
 ``error_model='numpy'``: no zero-division branch on every ``/`` (a 2x difference in the hot
@@ -40,4 +40,4 @@ else:
     jit_inline = jit_parallel = jit
     prange = range
     warnings.warn(f'numba is not importable ({_WHY}); gyro_platform runs its kernels as plain '
-                  'Python, about 500 times slower', RuntimeWarning, stacklevel=2)
+                  'Python, about 200 times slower', RuntimeWarning, stacklevel=2)
