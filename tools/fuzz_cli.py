@@ -5,7 +5,7 @@ Fuzz the ``gyro-platform`` command line with damaged bags and classify every run
 Usage (from the repository, with the project's venv)::
 
     .venv/bin/python tools/fuzz_cli.py --count 300 --seed 1 --out /tmp/fuzz
-    .venv/bin/python tools/fuzz_cli.py --fast --out /tmp/fuzz-fast      # ~45 chosen cases
+    .venv/bin/python tools/fuzz_cli.py --fast --out /tmp/fuzz-fast      # ~47 chosen cases
 
 The corpus comes from ``test/bag_fuzz.py`` (deterministic in ``--seed``).  Each bag goes
 through ``info``, ``replay B -o OUT``, ``report B -o DIR`` and ``bag repair`` (on a copy), each
@@ -513,7 +513,7 @@ def main(argv=None) -> int:
     p.add_argument('--count', type=int, default=300, help='damaged bags (default 300)')
     p.add_argument('--seed', type=int, default=1)
     p.add_argument('--out', required=True, help='output folder (corpus, runs, results)')
-    p.add_argument('--fast', action='store_true', help='the ~45 cases of fast_corpus')
+    p.add_argument('--fast', action='store_true', help='the ~47 cases of fast_corpus')
     p.add_argument('--timeout', type=float, default=60.0, help='seconds per run (default 60)')
     p.add_argument('--jobs', type=int, default=1, help='cases run in parallel (default 1)')
     p.add_argument('--interrupts', type=int, default=0,
