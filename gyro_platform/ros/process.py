@@ -14,6 +14,7 @@ from typing import Callable, Sequence
 
 from gyro_platform.config import check_params_file
 from gyro_platform.core.parameters import ParameterError
+from gyro_platform.ros.usage import non_ros_args
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -139,8 +140,7 @@ def run_process(prog: str, body: Callable[[list[str]], int],
         print(f'{prog}: cannot start ROS: {err}'.splitlines()[0], file=sys.stderr)
         return EXIT_PARAMETER
     try:
-        non_ros = rclpy.utilities.remove_ros_args(args=args)[1:]
-        return body(non_ros)
+        return body(non_ros_args(args))
     except ParameterError as err:
         print(f'{prog}: invalid {err}', file=sys.stderr)
         return EXIT_PARAMETER

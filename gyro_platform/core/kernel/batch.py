@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import math
 
+from gyro_platform.core.kernel.instrument_errors import drift_z
 from gyro_platform.core.kernel.jit import jit, jit_inline, jit_parallel, prange
 from gyro_platform.core.kernel.kinematics import attitude_kinematics, degrees_lat_lon
 from gyro_platform.core.kernel.layout import (
-    C_DRIFT, C_ERRORS, C_FORM, CFG_SIZE, GYROCOMPASS, KIN_SIZE, M_COUNT, M_ERRVAL, M_STARTED,
+    C_ERRORS, C_FORM, CFG_SIZE, GYROCOMPASS, KIN_SIZE, M_COUNT, M_ERRVAL, M_STARTED,
     M_T, NOISE_SIZE, OK, OUT_SIZE, STAGES,
 )
 from gyro_platform.core.kernel.step import (
@@ -251,8 +252,9 @@ def set_member_noise(noise, k, ns):
 def _plain_steps(cf, form, cfg_t, z, noise, best, h, kins):
     """Step the members without instrument errors: :func:`attitude_step` as in error_step."""
     for k in range(MEMBER_CHUNK):
-        y, e = attitude_step(member_config(cf, form, cfg_t, k), member_state(z, k), h, kins,
-                             cfg_t[C_DRIFT + 2, k] + noise[6, k])
+        cfg = member_config(cf, form, cfg_t, k)
+        y, e = attitude_step(cfg, member_state(z, k), h, kins,
+                             drift_z(cfg, member_noise(noise, k)))
         set_member_state(z, k, y)
         best[2, k] = max(best[2, k], e)
 
@@ -273,7 +275,7 @@ def advance_steps(cf, cfg_t, z, noise, best, h, kins, errors):
     """
     One RK4 step of a chunk's members: the vectorised loop.
 
-    ``form`` is a literal at each call (the branches on it fold away).  ``errors``: whether
+    The helpers get the form as a literal (the branches on it fold away).  ``errors``: whether
     any member of the chunk has instrument errors; without, the loop calls
     :func:`attitude_step` as :func:`error_step` does for such a member (the same arithmetic,
     the same bits) but with no branch per member, so that it stays straight-line and
