@@ -1,9 +1,9 @@
 """
 Shared fixtures for the cross-process ROS tests.
 
-* ``ros_domain_id`` (module): a ROS_DOMAIN_ID of its own for each test module, from 100..149
-  (the node tests' range; the bag tests use 150..199), derived from the pid and a per-session
-  counter so parallel runs rarely collide.  Discovery stays on loopback.
+* ``ros_domain_id`` (module): a ROS_DOMAIN_ID of its own for each test module, from 100..199,
+  claimed with an exclusive lock file (:func:`claim_domain`), so that test runs side by side on
+  one machine (two ``make test``, a bench) never share a domain.  Discovery stays on loopback.
 * ``ros`` (module): an in-process :class:`RosHarness` in that domain (its own rclpy Context,
   an executor spinning in a background thread) to publish inputs and collect outputs.
 * ``launch`` (function): starts console scripts of this venv as subprocesses in that domain;
@@ -15,7 +15,7 @@ Environment rule of the PyPI ROS wheels: their bootstrap guard
 """
 from __future__ import annotations
 
-import itertools
+import fcntl
 import os
 import signal
 import subprocess
@@ -29,8 +29,8 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 VENV_BIN = os.path.join(sys.prefix, 'bin')  # /work/main/.venv/bin when run by make test
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DOMAIN_RANGE = (100, 150)
-_domain_counter = itertools.count()
+DOMAIN_RANGE = (100, 200)
+DOMAIN_LOCKS = os.path.join('/tmp', f'gyro_platform_domains_{os.getuid()}')
 BOOTSTRAP_GUARD = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
 
 
@@ -60,10 +60,34 @@ def child_env(domain_id: int, **extra) -> dict:
     return env
 
 
+def claim_domain(low: int = DOMAIN_RANGE[0], high: int = DOMAIN_RANGE[1]):
+    """
+    Return ``(domain_id, lock_file)``: a domain of [low, high) no other live process holds.
+
+    The claim is an exclusive ``flock`` on ``DOMAIN_LOCKS/<id>.lock``, dropped by the kernel
+    when the file is closed or its process dies, so a crashed run leaves nothing claimed.  The
+    search starts at a pid-derived offset to spread concurrent runs.
+    """
+    os.makedirs(DOMAIN_LOCKS, exist_ok=True)
+    span = high - low
+    start = os.getpid() * 7
+    for i in range(span):
+        domain = low + (start + i) % span
+        f = open(os.path.join(DOMAIN_LOCKS, f'{domain}.lock'), 'w')
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        return domain, f
+    raise RuntimeError(f'all ROS domains {low}..{high - 1} are claimed by other test runs')
+
+
 @pytest.fixture(scope='module')
-def ros_domain_id() -> int:
-    low, high = DOMAIN_RANGE
-    return low + (os.getpid() * 7 + next(_domain_counter)) % (high - low)
+def ros_domain_id():
+    domain, lock = claim_domain()
+    yield domain
+    lock.close()
 
 
 class RosProcess:

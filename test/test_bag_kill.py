@@ -8,7 +8,6 @@ for the scheduling of a loaded 2-core machine.
 import os
 import signal
 import time
-import zlib
 
 from conftest import wait_for
 from geometry_msgs.msg import TwistStamped
@@ -21,11 +20,6 @@ import yaml
 RATE_HZ = 200.0
 FLUSH_PERIOD_S = 0.5    # the recorder's default
 MARGIN_S = 0.3
-
-
-@pytest.fixture(scope='module')
-def ros_domain_id():
-    return 150 + (os.getpid() * 7 + zlib.crc32(__name__.encode())) % 50
 
 
 def publish_until(pub, condition, timeout):

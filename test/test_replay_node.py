@@ -7,8 +7,6 @@ The same bag's velocity samples published to ``gyro_platform_node`` give the sam
 (a white disturbance torque) beside a constant one: the same ``noise_seed`` and input give
 the same output bit for bit everywhere.
 """
-import os
-import zlib
 
 from conftest import node_matched, wait_for
 from geometry_msgs.msg import QuaternionStamped, TwistStamped, Vector3Stamped
@@ -34,12 +32,6 @@ PARAMS = """gyro_platform_node:
     noise_seed: 7
     frame_id: enu
 """
-
-
-@pytest.fixture(scope='module')
-def ros_domain_id():
-    # the bag tests' range is 150..199 (the node tests use 100..149)
-    return 150 + (os.getpid() * 7 + zlib.crc32(__name__.encode())) % 50
 
 
 def velocity_bag(path):
