@@ -17,6 +17,7 @@ venv: $(STAMP)
 
 $(VENV)/.deps: requirements.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@echo 'make: installing the pinned dependencies into $(VENV) (a few minutes the first time)'
 	$(PY) -m pip install --quiet -r requirements.txt
 	@touch $@
 
@@ -27,6 +28,8 @@ $(STAMP): $(VENV)/.deps $(SOURCES)
 	@rm -rf build *.egg-info
 	@# Compile the numba kernels into the installed package's cache once (1-2 min), so the
 	@# node, the CLI and the tests start warm.  After the install: reinstalling invalidates it.
+	@# It shows a bar per kernel group (a line per group when not on a terminal).
+	@echo 'make: compiling the numba kernels (1-2 min after each install)'
 	cd /tmp && $(CURDIR)/$(PY) -m gyro_platform.warm
 	@touch $@
 

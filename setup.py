@@ -1,14 +1,19 @@
 """ament_python setup for gyro_platform (colcon build and pip install both use it)."""
 from glob import glob
 import os
+import re
 
 from setuptools import find_packages, setup
 
 package_name = 'gyro_platform'
+# The one version of the package: package.xml's (ROS reads it there; pip and --version here)
+with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), 'package.xml'),
+          encoding='utf-8') as f:
+    version = re.search(r'<version>([^<]+)</version>', f.read()).group(1).strip()
 
 setup(
     name=package_name,
-    version='0.1.0',
+    version=version,
     packages=find_packages(exclude=['test', 'bench']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),

@@ -13,4 +13,21 @@ from gyro_platform.core.simulator import (  # noqa: F401
     PlatformState, simulate, SimulationResult, Simulator,
 )
 
-__version__ = '0.2.0'
+
+def _version() -> str:
+    """Return the installed distribution's version (setup.py takes it from package.xml)."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version('gyro_platform')
+    except PackageNotFoundError:        # a source tree on sys.path: its package.xml
+        import os
+        import re
+        path = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'package.xml')
+        try:
+            with open(path, encoding='utf-8') as f:
+                return re.search(r'<version>([^<]+)</version>', f.read()).group(1).strip()
+        except (OSError, AttributeError):
+            return '0+unknown'
+
+
+__version__ = _version()

@@ -79,6 +79,11 @@ class Budget:
         return np.sqrt(sum(getattr(p, which) ** 2 for p in self.parts))
 
 
+def budget_runs(params: dict) -> int:
+    """Count the runs of a budget of ``params``: no error, each source alone, all together."""
+    return len(active_sources(validate_params(params))) + 2
+
+
 def error_budget(params: dict, motion: BaseMotion) -> Budget:
     """
     Run every error source of ``params`` alone and all together over ``motion``.

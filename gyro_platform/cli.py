@@ -26,6 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog='gyro-platform',
         description='Gyro-platform simulator tools: bag info and repair, offline replay, '
                     'reports with plots, ensembles, error budgets.')
+    from gyro_platform import __version__
+    parser.add_argument('--version', action='version', version=f'gyro-platform {__version__}')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     sub.required = True
     for command in COMMANDS:

@@ -7,8 +7,9 @@
    same latitude, as processes (no launch package exists on these wheels);
 2. two Schuler periods of scenario time (2 × 2π√(R/g) = 10 127 s) at 5 Hz, 100 times faster
    than real time: about 100 s of wall time, 500 samples a second on the wire, stamped from
-   the wall clock at the first sample on, advancing in scenario time (base_motion's default;
-   no sim time: the node works from the stamps alone).  The node costs about 40 µs a
+   the wall clock at the start on (base_motion's ``start_time``: the demo knows every stamp
+   sent, so a lost head or tail shows), advancing in scenario time (no sim time: the node
+   works from the stamps alone).  The node costs about 40 µs a
    sample; 500 a second (not 1000 at 10 Hz) leave it and base_motion enough room on a
    2-core machine that other work shares, where 1000 a second lost a few hundred samples in
    bursts.  5 Hz is plenty for the motion:
@@ -16,7 +17,9 @@
    between samples is 4th-order accurate;
 3. the node is stopped with SIGINT once its /diagnostics count every sample, which
    finalises the bag under ``bags/``;
-4. the summary, side by side: the tuned pendulum recorded from the node and a detuned one
+4. a first line that says whether any input was lost before the node (how many, the spans
+   without input, a lost head among them; the plots shade them), then the summary, side by
+   side: the tuned pendulum recorded from the node and a detuned one
    (a physical pendulum with I1 = 1.05 lm R) replayed offline on the same recorded motion
    (:func:`gyro_platform.replay.replay`): max, RMS and final tilt, and the dominant period
    measured from each recording (FFT and zero crossings, :mod:`gyro_platform.report`) next
@@ -48,13 +51,12 @@ import time
 from gyro_platform.bag.chunks import ChunkDecoder, MAX_CHANNELS
 from gyro_platform.bag.data_section import DataSection, MESSAGE_HEAD
 from gyro_platform.bag.reader import BagReader, BagReadError
-from gyro_platform.config import core_params, load_params_file
-from gyro_platform.core.parameters import validate_params
-from gyro_platform.core.systems import build_system, schuler_period
+from gyro_platform.config import load_params_file
+from gyro_platform.core.systems import schuler_period
 from gyro_platform.replay import replay
 from gyro_platform.report import (_plain_axis, analyse, angle_unit, annotate_period,
-                                  format_angle, format_period, period_caption, plot_angle,
-                                  time_axis, write_plots)
+                                  format_angle, format_period, mark_no_input, period_caption,
+                                  plot_angle, time_axis, write_plots)
 import numpy as np
 
 SCENARIO, RATE, TIME_SCALE, PERIODS = 'aircraft', 5.0, 100.0, 2.0
@@ -122,7 +124,7 @@ class DiagnosticsWatch:
 
 
 def run_live(config: str, values: dict, bag: str, duration: float, rate: float,
-             time_scale: float) -> tuple[int, int]:
+             time_scale: float, start_time: float = -1.0) -> tuple[int, int]:
     """
     Run the node and base_motion until the node has simulated every sample; return codes.
 
@@ -130,7 +132,8 @@ def run_live(config: str, values: dict, bag: str, duration: float, rate: float,
     Their log lines go to a temporary file, printed when something fails.
     """
     with tempfile.TemporaryFile('w+') as log:
-        codes = _run_processes(config, values, bag, duration, rate, time_scale, log)
+        codes = _run_processes(config, values, bag, duration, rate, time_scale, log,
+                               start_time)
         if codes != (0, 0):
             log.seek(0)
             print('demo: the last lines the node and base_motion logged:')
@@ -138,7 +141,8 @@ def run_live(config: str, values: dict, bag: str, duration: float, rate: float,
     return codes
 
 
-def _run_processes(config, values, bag, duration, rate, time_scale, log) -> tuple[int, int]:
+def _run_processes(config, values, bag, duration, rate, time_scale, log,
+                   start_time=-1.0) -> tuple[int, int]:
     samples = math.floor(duration * rate + 1e-9) + 1
     node = subprocess.Popen([
         _script('gyro_platform_node'), '--ros-args', '--params-file', config,
@@ -151,6 +155,7 @@ def _run_processes(config, values, bag, duration, rate, time_scale, log) -> tupl
             _script('base_motion'), '--ros-args', '-p', f'scenario:={SCENARIO}',
             '-p', f'rate:={rate}', '-p', f'duration:={duration}',
             '-p', f'time_scale:={time_scale}', '-p', 'wait_for_subscribers:=1',
+            '-p', f'start_time:={start_time!r}',
             '-p', f"initial_latitude:={values['initial_latitude']}",
             '-p', f"initial_longitude:={values['initial_longitude']}",
             '-p', f"earth_radius:={values['earth_radius']}",
@@ -232,12 +237,6 @@ def detuned_params(values: dict) -> dict:
             'polar_inertia': inertia}
 
 
-def predicted_period(values: dict) -> float:
-    """2π√(I1/(lm g)) of a pendulum (I1 = lm R for the tuned systems: the Schuler period)."""
-    system = build_system(validate_params(core_params(values)))
-    return 2 * math.pi * math.sqrt(system.k / (system.lm * values['gravity']))
-
-
 def side_by_side(columns: list[tuple[str, object, float, str]]) -> str:
     """Return the summary table; per column (title, Report, predicted period s, system)."""
 
@@ -247,15 +246,18 @@ def side_by_side(columns: list[tuple[str, object, float, str]]) -> str:
     def gate(c):
         keys = ('accepted', 'rejected_total', 'gaps', 'resets')
         return ' / '.join(str(c.get(k, 0)) for k in keys) if c else 'n/a'
+
+    def lost(r):
+        return 'not counted' if r.lost is None else str(r.lost)
     unit = angle_unit(max(r.max_tilt for _, r, _, _ in columns))
     names = ['', 'system', 'max tilt', 'RMS tilt', 'final tilt', 'period, FFT',
              'period, zero crossings', 'predicted 2π√(I1/(lm g))',
-             'accepted/rejected/gaps/resets']
+             'accepted/rejected/gaps/resets', 'lost between stamps (gate)']
     cells = [[title, system, angle(r.max_tilt, unit), angle(r.rms_tilt, unit),
               angle(r.final_tilt, unit), r.period_text(r.period_fft_s),
               r.period_text(r.period_zero_crossings_s, r.crossings_note),
-              format_period(predicted),
-              gate(r.counters)]
+              format_period(predicted) if predicted else r.predicted_text(),
+              gate(r.counters), lost(r)]
              for title, r, predicted, system in columns]
     width = max(len(n) for n in names)
     col = max(len(cell) for c in cells[:-1] for cell in c) + 3 if len(cells) > 1 else 0
@@ -283,6 +285,8 @@ def comparison_plot(path: str, tuned, detuned, tuned_series, detuned_series) -> 
         t = series.t[::step] / tscale
         plot_angle(axes[0], t, series.x[::step], label, unit)
         plot_angle(axes[1], t, series.tilt[::step], label, unit)
+    for ax in axes:           # both replay the one recorded input: the same spans
+        mark_no_input(ax, tuned_series.no_input, tscale)
     annotate_period(axes[0], tuned_series.t, tuned_series.x, tuned.period_fft_s, tscale, tunit,
                     unit[0])
     axes[0].set_ylabel(f'tilt about x0 [{unit[1]}]')
@@ -317,16 +321,37 @@ def _latest_link(bag: str) -> str | None:
     return link
 
 
-def summarise(bag: str, values: dict, samples: int) -> int:
-    """Replay, measure, compare, plot and print where everything is; the exit status."""
+def loss_line(samples: int, tuned, sent_span_s: float) -> str:
+    """Return the summary's first line: whether any input was lost, and where."""
+    lost = samples - tuned.samples
+    if lost <= 0 and not tuned.no_input:
+        return f'demo: all {samples} samples reached the node (none lost)'
+    spans = tuned.no_input
+    head = [b - a for a, b in spans if a <= 0.0]
+    where = (f', the first {head[0]:.0f} s of the {sent_span_s:.0f} s among them'
+             if head else '')
+    return (f'demo: LOST {lost} of {samples} samples ({100.0 * lost / samples:.1f} %) before '
+            f'the node{where}: {len(spans)} spans without input, '
+            f'{sum(b - a for a, b in spans):.0f} s in all, shaded in the plots (a busy '
+            'machine: the best-effort input dropped them)')
+
+
+def summarise(bag: str, values: dict, samples: int,
+              sent: tuple[int, int, float] | None = None) -> int:
+    """
+    Replay, measure, compare, plot and print where everything is; the exit status.
+
+    ``sent``: (first stamp ns, last stamp ns, interval ns) base_motion published, for the
+    spans without input (a lost head among them).
+    """
     try:
-        tuned, tuned_series = analyse(bag)
+        tuned, tuned_series = analyse(bag, sent=sent)
     except BagReadError as err:
         print(f'demo: {err}')
         return 1
     detuned_bag = bag + '_detuned'
     replay(bag, detuned_bag, detuned_params(values), progress=False)
-    detuned, detuned_series = analyse(detuned_bag)
+    detuned, detuned_series = analyse(detuned_bag, sent=sent)
     with tempfile.TemporaryDirectory(prefix='gyro_platform_demo_') as tmp:
         replay(bag, os.path.join(tmp, 'replay'), values, progress=False)
         (recorded, messages), (replayed, _) = (output_digest(bag),
@@ -338,10 +363,11 @@ def summarise(bag: str, values: dict, samples: int) -> int:
     latest = _latest_link(bag)
 
     print()
+    print(loss_line(samples, tuned, (sent[1] - sent[0]) / 1e9 if sent else tuned.duration_s))
     print(side_by_side([
-        ('Schuler-tuned (the node)', tuned, predicted_period(values), values['system']),
+        ('Schuler-tuned (the node)', tuned, tuned.predicted_period_s, values['system']),
         (f'detuned, I1 = {DETUNING:g} lm R (replay)', detuned,
-         predicted_period(detuned_params(values)), 'physical_pendulum')]))
+         detuned.predicted_period_s, 'physical_pendulum')]))
     print()
     measured = [p for p in (tuned.period_fft_s, tuned.period_zero_crossings_s) if p]
     if measured:
@@ -424,13 +450,19 @@ def main(argv=None) -> int:
           f'periods of {format_period(period).split(" (")[0]}) at {args.rate:g} Hz, '
           f'{args.time_scale:g}x real time (~{duration / args.time_scale:.0f} s); the node '
           f'records into\n      {_shown(bag)}', flush=True)
-    node_code, motion_code = run_live(config, values, bag, duration, args.rate, args.time_scale)
+    # the stamps base_motion sends, t0 + k/rate, known here: a lost head shows as lost too
+    start_time = float(math.floor(time.time()))
+    node_code, motion_code = run_live(config, values, bag, duration, args.rate, args.time_scale,
+                                      start_time)
     if motion_code:
         print(f'demo: base_motion exited with code {motion_code}')
     if node_code != 0:
         print(f'demo: the node exited with code {node_code}')
         return 1
-    return summarise(bag, values, samples)
+    last = math.floor(duration * args.rate + 1e-9)
+    sent = (int(start_time * 1e9), int(start_time * 1e9) + round(last * 1e9 / args.rate),
+            1e9 / args.rate)
+    return summarise(bag, values, samples, sent)
 
 
 if __name__ == '__main__':

@@ -28,6 +28,7 @@ one full cycle: record 1.5 Schuler periods or more.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 import os
 
 from gyro_platform.bag.cdr import (DECODED, heading_rotation, NAVSATFIX, STAMPED_VECTOR,
@@ -38,14 +39,13 @@ from gyro_platform.bag.inputs import foreign_decoder, input_layout
 from gyro_platform.bag.reader import BagReader, BagReadError
 from gyro_platform.bag.schemas import message_class
 from gyro_platform.bag.writer import INCOMPLETE_KEY, PARAMETERS_KEY
-from gyro_platform.config import NODE_BY_NAME
+from gyro_platform.config import load_yaml_text, NODE_BY_NAME
 from gyro_platform.core.dead_reckoning import DeadReckoner
 from gyro_platform.core.gate import ACCELERATION, FIX, REJECTIONS, STATUS_NO_FIX, VELOCITY
 from gyro_platform.core.parameters import CORE_BY_NAME, ParameterError, validate_params
-from gyro_platform.core.systems import schuler_period
+from gyro_platform.core.systems import build_system, schuler_period
 from gyro_platform.units import tilt_unit
 import numpy as np
-import yaml
 
 
 BAND_S = (600.0, 4 * 3600.0)
@@ -57,6 +57,15 @@ ROUND_OFF_RAD = 1e-12
 COUNTERS_KEY = 'gyro_platform.counters'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 MIN_PERIODS = 1.5           # record at least this many Schuler periods to measure the period
+# Beyond this tilt a pendulum's period grows with its amplitude, T = T0 (1 + θ0²/16 + ...)
+# (+0.19 % at 10°), and past 90° it tumbles: no period is claimed from such a record
+SMALL_ANGLE_RAD = math.radians(10.0)
+# consecutive input stamps farther apart than this many nominal intervals bound a span
+# with no input (the gate's own gap test is its max_gap; this is what a plot should show)
+GAP_FACTOR = 1.5
+# node /diagnostics integers that are not gate counters (bookkeeping of the node itself)
+NODE_BOOKKEEPING = ('received', 'rejected_total', 'published', 'step_errors', 'substeps',
+                    'recorded', 'record_dropped')
 KM_FROM_M = 5000.0          # the track is in km beyond this extent
 _MAX_PLOT_POINTS = 20_000
 
@@ -109,10 +118,16 @@ class Report:
     period_note: str = ''           # why a period is n/a ('' when both were measured)
     crossings_note: str = ''        # why only the zero crossings are n/a
     schuler_period_s: float = 0.0
+    predicted_period_s: float | None = None   # the system's own, 2π√(I1/(lm g))
+    predicted_note: str = ''        # why there is none
+    system: str = ''
     azimuth_final: float = 0.0
     azimuth_max: float = 0.0
     track_source: str = 'none'
-    input_summary: str = ''         # what the input gate did: accepted, rejected, gaps, resets
+    input_summary: str = ''         # what the input gate did: accepted, lost, rejected...
+    lost: int | None = None         # input samples lost before the node (from the stamps)
+    no_input: list = field(default_factory=list)    # (start, end) s: spans without input
+    loss_summary: str = ''          # one line on what was lost ('' when nothing)
     counters: dict | None = None
     incomplete: str | None = None   # the reason, for a bag marked incomplete
     out_dir: str | None = None
@@ -124,6 +139,12 @@ class Report:
             return format_period(period)
         note = note or self.period_note
         return f'n/a ({note})' if note else 'n/a'
+
+    def predicted_text(self) -> str:
+        """Return the system's predicted period, or n/a with the reason."""
+        if self.predicted_period_s is None:
+            return f'n/a ({self.predicted_note})' if self.predicted_note else 'n/a'
+        return f'{format_period(self.predicted_period_s)} ({self.system})'
 
     def rows(self) -> list[tuple[str, str]]:
         """Return the (name, value) rows of :meth:`table`."""
@@ -140,10 +161,12 @@ class Report:
             ('dominant period (FFT)', self.period_text(self.period_fft_s)),
             ('dominant period (zero crossings)',
              self.period_text(self.period_zero_crossings_s, self.crossings_note)),
+            ('predicted period 2π√(I1/(lm g))', self.predicted_text()),
             ('Schuler period 2π√(R/g)', format_period(self.schuler_period_s)),
             ('azimuth error, final', format_angle(self.azimuth_final)),
             ('azimuth error, max |.|', format_angle(self.azimuth_max)),
             ('input', self.input_summary),
+            ('input lost', self.loss_summary or 'none seen in the stamps'),
             ('base track from', self.track_source),
         ]
         if self.out_dir:
@@ -169,6 +192,7 @@ class Series:
     lat: np.ndarray | None = None
     lon: np.ndarray | None = None
     earth_radius: float = CORE_BY_NAME['earth_radius'].default
+    no_input: list = field(default_factory=list)    # (start, end) s on the same axis as t
 
 
 def _least_squares_power(g: np.ndarray, y: np.ndarray, freqs: np.ndarray) -> np.ndarray:
@@ -247,10 +271,38 @@ def zero_crossing_period(t: np.ndarray, x: np.ndarray) -> float | None:
     return float(2.0 * np.mean(np.diff(tc)))
 
 
+def predicted_period(params: dict) -> tuple[float | None, str]:
+    """
+    Return the system's small-angle period 2π√(I1/(lm g)) (s), or None and why not.
+
+    I1 is the moment of inertia k of C(1.1) and lm the pendulosity: for a Schuler-tuned
+    system (k = lm R) the Schuler period 2π√(R/g); for a detuned physical pendulum its own.
+    A spinning, unsymmetric rotor couples the two tilt axes gyroscopically (a ≠ 0, r ≠ 0):
+    then a single pendulum period is predicted only when tuned; a top has none.
+    """
+    try:
+        p = validate_params(params)
+        system = build_system(p)
+    except ParameterError as err:
+        return None, f'parameters not usable: {err}'
+    if system.fixed_base or system.lm <= 0:
+        return None, f'{system.name}: a top on a fixed base has no pendulum period'
+    tuned = abs(system.k - system.lm * p['earth_radius']) <= 1e-12 * system.k
+    if system.a * system.spin_rate != 0.0 and not tuned:
+        return None, (f'{system.name}: a spinning rotor (a = {system.a:.3g}, r = '
+                      f'{system.spin_rate:.3g} rad/s) couples the tilt axes: no single period')
+    return 2 * math.pi * math.sqrt(system.k / (system.lm * p['gravity'])), ''
+
+
 def period_note(duration_s: float, max_tilt: float, schuler_s: float) -> str:
     """Say why no period could be measured from a record of this length and size."""
     if max_tilt < ROUND_OFF_RAD:
         return 'no tilt above round-off: the platform stayed on its ideal motion'
+    if max_tilt > SMALL_ANGLE_RAD:
+        return (f'max tilt {math.degrees(max_tilt):.3g}° is beyond the small-angle regime '
+                f'(≤ {math.degrees(SMALL_ANGLE_RAD):g}°): the period grows with the amplitude'
+                + (' and past 90° the pendulum tumbles' if max_tilt > math.pi / 2 else '')
+                + '; no period is claimed')
     need = MIN_PERIODS * schuler_s
     if duration_s < need:
         return (f'record {duration_s:.0f} s is shorter than {MIN_PERIODS:g} Schuler '
@@ -312,9 +364,15 @@ def write_plots(result: Report, series: Series, out_dir: str) -> Report:
 
 
 def analyse(bag: str, *, orientation_topic: str = '/platform/tilt',
-            fix_topic: str = '/base/fix', velocity_topic: str = '/base/velocity'
-            ) -> tuple[Report, Series]:
-    """Compute the summary of ``bag`` and its time series, in one pass over it; no plots."""
+            fix_topic: str = '/base/fix', velocity_topic: str = '/base/velocity',
+            sent: tuple[int, int, float] | None = None) -> tuple[Report, Series]:
+    """
+    Compute the summary of ``bag`` and its time series, in one pass over it; no plots.
+
+    ``sent``: (first stamp ns, last stamp ns, interval ns) of the input as its sender
+    published it, when known (the demo): a lost head or tail is then a span without input
+    too, and the time axis starts at the first stamp sent.
+    """
     reader = BagReader(bag)
     tilt_t, tilt_v, fixes, vel_t, vel_v, last_diagnostics = _read_series(
         reader, orientation_topic, fix_topic, velocity_topic)
@@ -334,7 +392,9 @@ def analyse(bag: str, *, orientation_topic: str = '/platform/tilt',
                     incomplete=custom.get(INCOMPLETE_KEY))
     # the component with more energy carries the oscillation more cleanly
     main_comp = x if np.sum((x - x.mean()) ** 2) >= np.sum((y - y.mean()) ** 2) else y
-    if result.max_tilt >= ROUND_OFF_RAD:
+    result.system = params['system']
+    result.predicted_period_s, result.predicted_note = predicted_period(params)
+    if ROUND_OFF_RAD <= result.max_tilt <= SMALL_ANGLE_RAD:
         result.period_fft_s = fft_period(t, main_comp)
         crossings = zero_crossing_period(t, main_comp)
         if crossings is not None and BAND_S[0] <= crossings <= BAND_S[1]:
@@ -347,10 +407,19 @@ def analyse(bag: str, *, orientation_topic: str = '/platform/tilt',
     if result.period_fft_s is None or result.period_zero_crossings_s is None:
         result.period_note = period_note(result.duration_s, result.max_tilt,
                                          result.schuler_period_s)
-    result.counters, source = _counters(custom, last_diagnostics)
+    result.counters, source = gate_counters(custom, last_diagnostics)
     result.input_summary = input_summary(result.counters, source)
+    stamps = vel_t if len(vel_t) > 1 else tilt_t
+    spans = (no_input_spans(stamps) if sent is None else
+             no_input_spans(stamps, sent[2], sent[0], sent[1]))
+    origin = tilt_t[0] if sent is None else sent[0]
+    result.no_input = [((a - origin) / 1e9, (b - origin) / 1e9) for a, b in spans]
+    result.lost = None if result.counters is None else result.counters.get('missing_estimated')
+    result.loss_summary = loss_summary(result.lost, result.counters, result.no_input,
+                                       velocity_topic if len(vel_t) > 1 else orientation_topic)
 
-    series = Series(t, x, y, z, tilt, earth_radius=params['earth_radius'])
+    series = Series(t + (tilt_t[0] - origin) / 1e9, x, y, z, tilt,
+                    earth_radius=params['earth_radius'], no_input=result.no_input)
     good = (fixes[:, 2] != STATUS_NO_FIX) & np.isfinite(fixes[:, 0]) & np.isfinite(fixes[:, 1])
     if good.any():
         series.lat, series.lon = fixes[good, 0].copy(), fixes[good, 1].copy()
@@ -439,9 +508,9 @@ def stored_value(reader: BagReader, name: str):
     spec = NODE_BY_NAME[name]
     text = reader.custom_data().get(PARAMETERS_KEY)
     try:
-        values = yaml.safe_load(text) if text else {}
+        values = load_yaml_text(text, 'the bag metadata') if text else {}
         return spec.check(values.get(name, spec.default))
-    except (yaml.YAMLError, AttributeError, ParameterError):
+    except (AttributeError, ParameterError):
         return spec.default
 
 
@@ -449,23 +518,23 @@ def run_parameters(reader: BagReader) -> dict:
     """Return the simulator parameters a bag stored in its metadata, else the defaults."""
     text = reader.custom_data().get(PARAMETERS_KEY)
     try:
-        values = yaml.safe_load(text) if text else {}
+        values = load_yaml_text(text, 'the bag metadata') if text else {}
         return validate_params({k: v for k, v in values.items() if k in CORE_BY_NAME})
-    except (yaml.YAMLError, AttributeError, ParameterError):
+    except (AttributeError, ParameterError):
         return validate_params({})
 
 
-def _counters(custom: dict, last_diagnostics) -> tuple[dict | None, str]:
+def gate_counters(custom: dict, last_diagnostics) -> tuple[dict | None, str]:
     """Return the gate's counters: a replay's metadata, else the node's last /diagnostics."""
     text = custom.get(COUNTERS_KEY)
     if text:
         try:
-            values = yaml.safe_load(text)
+            values = load_yaml_text(text, 'the bag metadata')
             if isinstance(values, dict):
                 values = {str(k): int(v) for k, v in values.items()}
                 values.setdefault('rejected_total', sum(values.get(k, 0) for k in REJECTIONS))
                 return values, 'the replay'
-        except (yaml.YAMLError, TypeError, ValueError):
+        except (ParameterError, TypeError, ValueError):
             pass
     if last_diagnostics is not None:
         from rclpy.serialization import deserialize_message   # heavy: only when needed
@@ -486,19 +555,82 @@ def _counters(custom: dict, last_diagnostics) -> tuple[dict | None, str]:
     return None, ''
 
 
+def _rejection_kinds(counters: dict) -> dict:
+    """Every nonzero ``rejected_*`` counter: the gate's order, then any new kind by name."""
+    names = list(REJECTIONS) + sorted(k for k in counters if k.startswith('rejected_')
+                                      and k != 'rejected_total' and k not in REJECTIONS)
+    return {k: int(counters[k]) for k in names if counters.get(k)}
+
+
 def input_summary(counters: dict | None, source: str) -> str:
-    """One line: accepted, rejected (by kind), gaps and resets of the run, and from where."""
+    """
+    One line: accepted, lost before the node, rejected (by kind), gaps, resets, and from where.
+
+    Any other nonzero gate counter follows by its name, so a counter the gate adds shows
+    without this code changing; the node's own bookkeeping (published, ...) does not.
+    """
     if counters is None:
         return 'not recorded (no /diagnostics and no replay counters in this bag)'
-    rejected = {k: int(counters.get(k, 0)) for k in REJECTIONS if counters.get(k, 0)}
+    rejected = _rejection_kinds(counters)
     total = counters.get('rejected_total', sum(rejected.values()))
     kinds = (' (' + ', '.join(f"{k.replace('rejected_', '')} {v}"
                               for k, v in rejected.items()) + ')') if rejected else ''
-    text = (f"{counters.get('accepted', 0)} accepted, {total} rejected{kinds}, "
+    lost = counters.get('missing_estimated')
+    lost_text = 'lost: not counted' if lost is None else f'{lost} lost before the node'
+    text = (f"{counters.get('accepted', 0)} accepted, {lost_text}, {total} rejected{kinds}, "
             f"{counters.get('gaps', 0)} gaps, {counters.get('resets', 0)} resets")
+    shown = {'accepted', 'missing_estimated', 'gaps', 'resets'} | set(NODE_BOOKKEEPING)
+    others = [f'{k} {v}' for k, v in counters.items() if v and k not in shown
+              and not k.startswith('rejected_') and not k.endswith('_publishers')]
+    if others:
+        text += ', ' + ', '.join(others)
     if counters.get('record_dropped'):
         text += f", {counters['record_dropped']} not recorded (disk)"
     return f'{text} (from {source})'
+
+
+def no_input_spans(stamps_ns: np.ndarray, nominal_ns: float | None = None,
+                   start_ns: int | None = None, end_ns: int | None = None) -> list:
+    """
+    Return the spans (start ns, end ns) without input.
+
+    Consecutive stamps more than GAP_FACTOR nominal intervals apart bound one.
+
+    ``nominal_ns``: the stream's interval (default: the median step of the stamps).  With
+    ``start_ns``/``end_ns`` (when the sender's first and last stamps are known) a missing
+    head or tail counts too.
+    """
+    t = np.asarray(stamps_ns, dtype=np.int64)
+    t = t[np.concatenate([[True], t[1:] > np.maximum.accumulate(t)[:-1]])] if len(t) else t
+    if len(t) < 2 and nominal_ns is None:
+        return []
+    steps = np.diff(t)
+    if not nominal_ns and not (steps > 0).any():
+        return []
+    nominal = float(nominal_ns) if nominal_ns else float(np.median(steps[steps > 0]))
+    limit = GAP_FACTOR * nominal
+    spans = [(int(t[i]), int(t[i + 1])) for i in np.flatnonzero(steps > limit)]
+    if start_ns is not None and len(t) and t[0] - start_ns > limit - nominal:
+        spans.insert(0, (int(start_ns), int(t[0])))
+    if end_ns is not None and len(t) and end_ns - t[-1] > limit - nominal:
+        spans.append((int(t[-1]), int(end_ns)))
+    return spans
+
+
+def loss_summary(lost: int | None, counters: dict | None, spans: list, topic: str) -> str:
+    """One line on the input lost: the count before the node and the spans without input."""
+    parts = []
+    if lost:
+        accepted = int(counters.get('accepted', 0)) if counters else 0
+        seen = accepted + int(counters.get('rejected_total', 0)) if counters else 0
+        share = f' of {lost + seen} ({100.0 * lost / (lost + seen):.1f} %)' if seen else ''
+        parts.append(f'{lost} samples{share} lost before the node (from the stamps)')
+    if spans:
+        total = sum(b - a for a, b in spans)
+        longest = max(spans, key=lambda s: s[1] - s[0])
+        parts.append(f'{len(spans)} spans without input on {topic}, {total:.3g} s in all, the '
+                     f'longest {longest[1] - longest[0]:.3g} s from t = {longest[0]:.3g} s')
+    return '; '.join(parts)
 
 
 def time_axis(duration_s: float) -> tuple[float, str]:
@@ -539,6 +671,15 @@ def plot_angle(ax, t, values, label=None, unit=None, **style):
     return name, peak < ROUND_OFF_RAD, peak
 
 
+def mark_no_input(ax, spans, tscale: float = 1.0) -> list:
+    """Shade each span without input on ``ax`` (time in s / ``tscale``); the artists."""
+    artists = []
+    for i, (a, b) in enumerate(spans):
+        artists.append(ax.axvspan(a / tscale, b / tscale, color='tab:red', alpha=0.15, lw=0,
+                                  label='no input' if i == 0 else None))
+    return artists
+
+
 def _note_round_off(ax, peak: float) -> None:
     ax.set_ylim(-1.0, 1.0)
     text = 'exactly 0' if peak == 0.0 else (f'0 to round-off (max |value| {peak:.1e} rad < '
@@ -555,7 +696,8 @@ def period_caption(r: Report) -> str:
         measured = (f'dominant period: {r.period_text(r.period_fft_s)} (FFT), '
                     f'{r.period_text(r.period_zero_crossings_s, r.crossings_note)} '
                     '(zero crossings)')
-    return f'{measured}\nSchuler period 2π√(R/g) = {format_period(r.schuler_period_s)}'
+    return (f'{measured}\npredicted 2π√(I1/(lm g)) = {r.predicted_text()}; Schuler period '
+            f'2π√(R/g) = {format_period(r.schuler_period_s)}')
 
 
 def _plots(out_dir: str, r: Report, s: Series) -> list[str]:
@@ -573,6 +715,7 @@ def _plots(out_dir: str, r: Report, s: Series) -> list[str]:
     plot_angle(ax, td, xd, 'tilt about x0', unit)
     plot_angle(ax, td, yd, 'tilt about y0', unit)
     name, round_off, peak = plot_angle(ax, td, tiltd, '|tilt|', unit, color='k', lw=0.8)
+    mark_no_input(ax, s.no_input, tscale)
     if round_off:
         _note_round_off(ax, peak)
     else:
@@ -584,12 +727,15 @@ def _plots(out_dir: str, r: Report, s: Series) -> list[str]:
     _plain_axis(ax)
     ax.grid(True, alpha=0.3)
     ax.legend(loc='lower right', bbox_to_anchor=(1.0, 1.0), ncol=3, fontsize=9, frameon=False)
-    ax.text(0.0, -0.14, period_caption(r), transform=ax.transAxes, fontsize=9, va='top')
+    ax.text(0.0, -0.14, period_caption(r) + (f'\ninput lost: {r.loss_summary}'
+                                             if r.loss_summary else ''),
+            transform=ax.transAxes, fontsize=9, va='top')
     paths.append(_save(fig, out_dir, 'tilt.png'))
 
     fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
     for ax, comp, label in zip(axes, (xd, yd, zd), ('about x0', 'about y0', 'azimuth')):
         name, round_off, peak = plot_angle(ax, td, comp)
+        mark_no_input(ax, s.no_input, tscale)
         if round_off:
             _note_round_off(ax, peak)
         ax.set_ylabel(f'{label} [{name}]')

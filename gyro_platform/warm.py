@@ -9,6 +9,7 @@ compiled again at run time.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import time
@@ -21,31 +22,45 @@ from gyro_platform.core.ensemble import simulate_ensemble
 from gyro_platform.core.gate import Gate, VELOCITY
 from gyro_platform.core.kernel.layout import OUT_SIZE
 from gyro_platform.core.simulator import simulate, Simulator
+from gyro_platform.progress import ProgressBar
 from gyro_platform.replay import replay
 import numpy as np
 
 
-def warm() -> float:
-    """Run every kernel once; returns the wall time (s) it took."""
-    start = time.perf_counter()
+def _simulators() -> None:
     t = np.arange(4) * 0.01
     vel = np.array([[10.0, 1.0, 0.0]] * 4)
     for acc in (vel * 0.0, None):
         simulate({}, t, vel, acc, np.full((4, 2), np.nan))
         simulate({}, t, vel, acc)
-        simulate_ensemble({}, t, vel, acc, initial_error=np.zeros((2, 3)), keep='all')
     sim = Simulator({})
     for i in range(3):
         sim.step(t[i], vel[i], None if i else vel[i], (0.0, 0.0) if i == 1 else None)
-    DeadReckoner().track(t, vel)
+
+
+def _ensembles() -> None:
+    t = np.arange(4) * 0.01
+    vel = np.array([[10.0, 1.0, 0.0]] * 4)
+    for acc in (vel * 0.0, None):
+        simulate_ensemble({}, t, vel, acc, initial_error=np.zeros((2, 3)), keep='all')
+
+
+def _gate() -> None:
+    DeadReckoner().track(np.arange(4) * 0.01, np.array([[10.0, 1.0, 0.0]] * 4))
     gate = Gate({})
     gate.push(VELOCITY, 0, 1.0, 0.0, 0.0)
     gate.flush()
+
+
+def _cdr() -> None:
     decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR)
     # every velocity layout (Odometry rotated by a heading) is the same kernel signature
     decode(np.zeros(4, dtype=np.uint8), ODOMETRY, heading_rotation(30.0))
     for which in range(TF + 1):
         PlatformEncoder('enu').encode(which, 0, np.zeros(OUT_SIZE))
+
+
+def _bags() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         bag = os.path.join(tmp, 'warm')
         with BagWriter(bag) as writer:
@@ -56,8 +71,32 @@ def warm() -> float:
                             [1.0, 0, 0, 0, 0, 0]).tobytes())
                 writer.write('/base/velocity', data, k)
         replay(bag, os.path.join(tmp, 'out'), progress=False)
+
+
+# (what compiles, the call that compiles it), in the order they run
+KERNELS = (('simulator kernels', _simulators), ('ensemble kernels', _ensembles),
+           ('input gate and dead reckoning', _gate), ('CDR decoders and encoders', _cdr),
+           ('bag writer, chunk decoder and replay', _bags))
+
+
+def warm(progress: bool = False) -> float:
+    """
+    Run every kernel once; returns the wall time (s) it took.
+
+    ``progress``: a bar on stderr per kernel group (a line per group when stderr is not a
+    terminal), so a first compile of a minute or two is not silent.
+    """
+    start = time.perf_counter()
+    with ProgressBar(len(KERNELS), 'compiling numba kernels', 'group',
+                     lines=True) if progress else contextlib.nullcontext() as bar:
+        for label, run in KERNELS:
+            if bar is not None:
+                bar.label(label)
+            run()
+            if bar is not None:
+                bar.step()
     return time.perf_counter() - start
 
 
 if __name__ == '__main__':
-    print(f'gyro_platform: kernels ready ({warm():.1f} s)')
+    print(f'gyro_platform: kernels ready ({warm(progress=True):.1f} s)')

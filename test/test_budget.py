@@ -92,3 +92,50 @@ def test_budget_command(tmp_path, capsys):
               str(tmp_path / 'b2')])
     err = capsys.readouterr().err
     assert end.value.code == 2 and err.count('\n') == 1 and 'error source' in err
+
+
+ERRORS = ('gyro_platform_node:\n  ros__parameters:\n    system: ins_platform\n'
+          '    initial_latitude: 45.0\n    max_step: 0.1\n'
+          '    drift_rate: [4.848137e-8, 0.0, 4.848137e-8]\n'
+          '    drift_noise_density: 5.817764e-7\n    noise_seed: 1\n')
+
+
+def test_one_unit_per_quantity_in_the_table_and_the_plot(tmp_path):
+    """Tilt in one unit, azimuth in one, the same in every column, row and plot panel."""
+    from gyro_platform.commands.budget import plot, table, units
+    budget = error_budget({'system': 'ins_platform', 'earth_rate': 0.0, 'max_step': 1.0,
+                           'drift_rate': [1e-7, 0.0, 1e-5]}, at_rest(3000.0, 10.0))
+    u = units(budget)
+    # 1e-5 rad/s for 3000 s about z: 0.03 rad of azimuth (arcmin... deg); the tilt far less
+    assert u['azimuth'][0] == 'deg' and u['tilt'][0] != u['azimuth'][0]
+    text = table(budget, 'ins_platform', 3000.0)
+    assert f"tilt in {u['tilt'][0]}, azimuth error in {u['azimuth'][0]}" in text
+    assert text.splitlines()[2].split() == [f"[{u['tilt'][0]}]"] * 2 + [
+        f"[{u['azimuth'][0]}]"] * 2
+    labels = plot(budget, str(tmp_path / 'b.png'))
+    assert labels == [f"tilt [{u['tilt'][0]}]", f"azimuth error [{u['azimuth'][0]}]"]
+    # the numbers are in those units: the all-sources azimuth max, 0.03 rad, in degrees
+    total = [line for line in text.splitlines() if line.startswith('all ')][0].split()
+    assert float(total[3]) == pytest.approx(math.degrees(budget.total.azimuth_max), rel=1e-3)
+
+
+def test_budget_sizes_are_checked_before_anything_runs(tmp_path):
+    """``--duration 1e9`` (10^10 samples) and ``--rate 1e9``: one line, exit 2, in seconds."""
+    import subprocess
+    import sys
+    params = tmp_path / 'errors.yaml'
+    params.write_text(ERRORS)
+    exe = os.path.join(os.path.dirname(sys.executable), 'gyro-platform')
+    for args, want in ((['--duration', '1e9'], "parameter '--duration': 10000000001 samples "
+                        '(1e+09 s at 10 Hz) for 4 runs (each error source alone, all '
+                        'together, none) need about'),
+                       (['--rate', '1e9'], "parameter '--rate': got 1000000000.0, allowed: "
+                        'a finite float in (0, 100000]')):
+        done = subprocess.run([exe, 'budget', '--params', str(params), *args, '-o',
+                               str(tmp_path / 'out')], capture_output=True, text=True,
+                              timeout=120)
+        assert done.returncode == 2, done.stderr
+        assert done.stderr.count('\n') == 1 and 'Traceback' not in done.stderr, done.stderr
+        assert done.stderr.startswith('gyro-platform: error: ' + want), done.stderr
+        assert 'shorten --duration or lower --rate' in done.stderr or '--rate' in args
+        assert not (tmp_path / 'out').exists()

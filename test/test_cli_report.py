@@ -1,5 +1,6 @@
 """`gyro-platform report`: the Schuler period found in a replayed oscillation, PNG plots."""
 import math
+import re
 
 from gyro_platform.bag.writer import BagWriter
 from gyro_platform.cli import main
@@ -119,7 +120,8 @@ def test_report_default_output_is_fresh_under_bags(replayed, tmp_path, monkeypat
 def test_report_states_the_input_gate_of_a_replay(replayed, tmp_path):
     r = report(replayed, tmp_path / 'plots')
     n = int(2.2 * SCHULER)
-    assert r.input_summary == f'{n} accepted, 0 rejected, 0 gaps, 0 resets (from the replay)'
+    assert r.input_summary == (f'{n} accepted, 0 lost before the node, 0 rejected, 0 gaps, '
+                               '0 resets (from the replay)')
     assert f'input                             {n} accepted' in r.table()
 
 
@@ -146,8 +148,10 @@ def test_report_counts_rejections_gaps_and_says_why_no_period(tmp_path):
     assert main(['replay', str(tmp_path / 'in'), '--params', str(params), '-o',
                  str(tmp_path / 'out'), '-q']) == 0
     r = report(tmp_path / 'out', tmp_path / 'plots')
-    assert r.input_summary == ('299 accepted, 2 rejected (nonfinite 1, duplicate 1), 1 gaps, '
-                               '0 resets (from the replay)')
+    # the 5.5 s hole after 10.5 s: the gate estimates 6 samples lost before it (from the
+    # stamps' steps: core/gate.py), now shown beside the accepted and the rejected
+    assert r.input_summary == ('299 accepted, 6 lost before the node, 2 rejected (nonfinite 1, '
+                               'duplicate 1), 1 gaps, 0 resets (from the replay)')
     assert r.period_fft_s is None and r.period_zero_crossings_s is None
     assert 'n/a (record 304 s is shorter than 1.5 Schuler periods, 7595 s)' in r.table()
 
@@ -179,5 +183,126 @@ def test_report_reads_the_node_diagnostics(tmp_path):
             w.write('/platform/tilt', m, i * 10**9)
         w.write('/diagnostics', to_message(snap, m.header.stamp), 10 * 10**9)
     r = report(tmp_path / 'node', tmp_path / 'plots')
-    assert r.input_summary == ('500 accepted, 3 rejected (speed 3), 2 gaps, 1 resets '
-                               "(from the node's last /diagnostics)")
+    # a node whose counters have no missing_estimated: the loss is not counted, and says so
+    assert r.input_summary == ('500 accepted, lost: not counted, 3 rejected (speed 3), 2 gaps, '
+                               "1 resets (from the node's last /diagnostics)")
+
+
+def _holed_bag(path, holes):
+    """Velocity 0 at 1 Hz for 400 s with the samples of ``holes`` (s) never written."""
+    from geometry_msgs.msg import TwistStamped
+    with BagWriter(path) as w:
+        w.add_topic('/base/velocity', 'geometry_msgs/msg/TwistStamped', None)
+        m = TwistStamped()
+        for s in range(400):
+            if s in holes:
+                continue
+            m.header.stamp.sec = 100 + s
+            w.write('/base/velocity', m, (100 + s) * 10**9)
+
+
+def test_lost_samples_show_in_report_info_and_plots(tmp_path, capsys):
+    """
+    Samples lost before the node: counted, named in report and info, and shaded as spans.
+
+    Holes of 30 s (from 50 s) and 5 s (from 200 s) in a 1 Hz stream: 35 samples never
+    arrived; the spans without input are exactly from the sample before each hole to the
+    one after it, in seconds from the first sample.
+    """
+    holes = set(range(50, 80)) | set(range(200, 205))
+    _holed_bag(tmp_path / 'in', holes)
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    initial_error: [1.0e-4, 0.0, 0.0]\n'
+                      '    max_step: 1.0\n    input_rate: 1.0\n')
+    assert main(['replay', str(tmp_path / 'in'), '--params', str(params), '-o',
+                 str(tmp_path / 'out'), '-q']) == 0
+    capsys.readouterr()
+    r = report(tmp_path / 'out', tmp_path / 'plots')
+    assert r.lost == 35
+    assert r.no_input == [(49.0, 80.0), (199.0, 205.0)]
+    assert '365 accepted, 35 lost before the node, 0 rejected' in r.input_summary
+    rows = dict(r.rows())
+    assert rows['input lost'].startswith('35 samples of 400 (8.8 %) lost before the node')
+    assert '2 spans without input on /base/velocity, 37 s in all' in rows['input lost']
+    # the plot function shades exactly those spans
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot as plt
+    from gyro_platform.report import mark_no_input
+    fig, ax = plt.subplots()
+    artists = mark_no_input(ax, r.no_input, 60.0)
+    extents = [(a.get_x(), a.get_x() + a.get_width()) for a in artists]
+    assert extents == [pytest.approx((49 / 60, 80 / 60)), pytest.approx((199 / 60, 205 / 60))]
+    assert artists[0].get_label() == 'no input' and ax.get_legend_handles_labels()[1] == [
+        'no input']
+    plt.close(fig)
+    # info: the missing column, a LOST line per topic, the gate's counters with the loss
+    assert main(['info', str(tmp_path / 'in')]) == 0
+    out = capsys.readouterr().out
+    row = [line.split() for line in out.splitlines() if line.startswith('/base/velocity')][0]
+    assert row[1] == '365' and row[6] == '35'
+    assert re.search(r'^LOST: /base/velocity: 35 of 400 samples missing at 1 Hz, 2 spans '
+                     r'without input, the longest 31\.000 s from 149\.000 s$', out, re.M), out
+    assert main(['info', str(tmp_path / 'out')]) == 0
+    out = capsys.readouterr().out
+    assert 'input gate: 365 accepted, 35 lost before the node' in out
+
+
+def test_no_input_spans_head_tail_and_nominal():
+    import numpy as np
+    from gyro_platform.report import no_input_spans
+    t = np.array([10, 11, 12, 20, 21]) * 10**9
+    assert no_input_spans(t) == [(12 * 10**9, 20 * 10**9)]
+    # the sender's first and last stamps known: a lost head and tail are spans too
+    assert no_input_spans(t, 1e9, 0, 30 * 10**9) == [
+        (0, 10 * 10**9), (12 * 10**9, 20 * 10**9), (21 * 10**9, 30 * 10**9)]
+    assert no_input_spans(np.arange(5) * 10**9, 1e9, 0, 4 * 10**9) == []
+    assert no_input_spans(np.zeros(0, dtype=np.int64)) == []
+
+
+def _tilt_bag(path, amplitude, period=SCHULER, seconds=3 * SCHULER):
+    """Write a /platform/tilt record of x = amplitude sin(2πt/period) at 5 s steps."""
+    from geometry_msgs.msg import Vector3Stamped
+    with BagWriter(path) as w:
+        w.add_topic('/platform/tilt', 'geometry_msgs/msg/Vector3Stamped', None)
+        m = Vector3Stamped()
+        for k in range(int(seconds / 5)):
+            m.header.stamp.sec = 5 * k
+            m.vector.x = amplitude * math.sin(2 * math.pi * 5 * k / period)
+            w.write('/platform/tilt', m, 5 * k * 10**9)
+
+
+def test_no_period_is_claimed_beyond_small_angles(tmp_path):
+    """A tilt of 2 rad (115°: a tumbling pendulum) gets no period, and says why."""
+    _tilt_bag(tmp_path / 'big', 2.0)
+    r = report(tmp_path / 'big', tmp_path / 'plots')
+    assert r.period_fft_s is None and r.period_zero_crossings_s is None
+    rows = dict(r.rows())
+    assert 'beyond the small-angle regime (≤ 10°)' in rows['dominant period (FFT)']
+    assert 'past 90° the pendulum tumbles' in rows['dominant period (FFT)']
+    # the same record at 1 mrad: the period is measured
+    _tilt_bag(tmp_path / 'small', 1e-3)
+    small = report(tmp_path / 'small', tmp_path / 'plots2')
+    assert small.period_fft_s == pytest.approx(SCHULER, rel=1e-3)
+
+
+def test_predicted_period_of_each_system_from_its_parameters():
+    """2π√(I1/(lm g)): closed forms; the Schuler period for a tuned system; none for a top."""
+    from gyro_platform.report import predicted_period
+    p, why = predicted_period({'system': 'physical_pendulum', 'equatorial_inertia': 1.05 * R,
+                               'polar_inertia': 1.05 * R})
+    assert why == '' and p == pytest.approx(2 * math.pi * math.sqrt(1.05 * R / G), rel=1e-14)
+    for system in ('schuler_pendulum', 'ins_platform', 'gyrohorizoncompass'):
+        assert predicted_period({'system': system})[0] == pytest.approx(SCHULER, rel=1e-14)
+    p, why = predicted_period({'system': 'lagrange_top', 'equatorial_inertia': 0.1,
+                               'polar_inertia': 0.05, 'pendulosity': -0.5,
+                               'spin_rate': 100.0})
+    assert p is None and 'no pendulum period' in why
+
+
+def test_report_states_the_predicted_period_of_the_run(replayed, tmp_path):
+    r = report(replayed, tmp_path / 'plots')
+    assert r.predicted_period_s == pytest.approx(SCHULER, rel=1e-14)
+    assert dict(r.rows())['predicted period 2π√(I1/(lm g))'] == \
+        '84.39 min (5063 s) (schuler_pendulum)'
+    assert r.period_fft_s == pytest.approx(r.predicted_period_s, rel=0.01)

@@ -69,3 +69,20 @@ def test_demo_next_commands_run_as_printed(demo, monkeypatch, capsys):
     printed = capsys.readouterr().out
     assert re.search(r'^/base/velocity +\d+ +5\.000  stamps', printed, re.M)
     assert 'plot: ' in printed
+
+
+def test_demo_says_any_loss_in_its_first_summary_line(demo):
+    """The first line after the run: all samples arrived, or how many were lost and where."""
+    _, out = demo
+    lines = out.splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith(('demo: all ',
+                                                                        'demo: LOST ')))
+    assert first < next(i for i, line in enumerate(lines) if line.startswith('system '))
+    sent, simulated = map(int, re.search(r'samples: (\d+) published by base_motion, (\d+) '
+                                         'simulated by the node', out).groups())
+    if simulated == sent:
+        assert lines[first] == f'demo: all {sent} samples reached the node (none lost)'
+    else:
+        assert lines[first].startswith(f'demo: LOST {sent - simulated} of {sent} samples')
+        assert 'shaded in the plots' in lines[first]
+    assert re.search(r'^lost between stamps \(gate\) +\d+ +\d+$', out, re.M), out

@@ -83,3 +83,39 @@ def test_a_closed_pipe_ends_quietly(tmp_path):
         os.close(write_end)
     assert done.returncode == 141, done.stderr
     assert done.stderr == ''
+
+
+def test_version_is_the_package_version():
+    """``gyro-platform --version``: package.xml's version (setup.py reads it from there)."""
+    import gyro_platform
+    root = os.path.join(os.path.dirname(__file__), '..')
+    with open(os.path.join(root, 'package.xml'), encoding='utf-8') as f:
+        version = re.search(r'<version>([^<]+)</version>', f.read()).group(1)
+    done = subprocess.run([os.path.join(os.path.dirname(sys.executable), 'gyro-platform'),
+                           '--version'], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout == f'gyro-platform {version}\n'
+    assert gyro_platform.__version__ == version
+
+
+def test_progress_bars_on_a_terminal_and_lines_for_the_first_compile(capsys):
+    """A tqdm bar on a terminal's stderr; the compile's groups as lines elsewhere."""
+    import io
+    from gyro_platform.progress import ProgressBar
+    from gyro_platform.warm import KERNELS, warm
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+    term = Terminal()
+    with ProgressBar(4, 'sweep', 'batch', stream=term) as bar:
+        bar.done(1, 4)
+        bar.done(4, 4)
+    assert 'sweep: 100%' in term.getvalue() and '4/4' in term.getvalue()
+    plain = io.StringIO()
+    with ProgressBar(4, 'sweep', stream=plain) as bar:
+        bar.done(4, 4)
+    assert plain.getvalue() == ''                # not a terminal, no lines asked: quiet
+    assert warm(progress=True) > 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f'compiling numba kernels: {i + 1}/{len(KERNELS)} {label}'
+                   for i, (label, _) in enumerate(KERNELS)]

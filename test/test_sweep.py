@@ -1,6 +1,10 @@
 """gyro-platform sweep: a campaign directory under bags/, its plots, a table, one-line errors."""
+import csv
 import math
 import os
+import re
+import subprocess
+import sys
 
 from gyro_platform import simulate
 from gyro_platform.cli import main
@@ -119,3 +123,63 @@ def test_errors_are_one_line(tmp_path, capsys):
     assert 'other inputs (members)' in err[2]
     with pytest.raises(SystemExit):
         main(['sweep', '--scenario', 'nowhere'])
+
+
+def _cli(*args, cwd):
+    exe = os.path.join(os.path.dirname(sys.executable), 'gyro-platform')
+    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+# (arguments, what the one line must say): each would hang, allocate terabytes or raise
+REFUSED = [
+    (['--monte-carlo', '1000000000'],
+     "parameter '--monte-carlo': 1000000000 members need about 238 GiB of memory"),
+    (['--monte-carlo', '4', '--duration', '1e12'],
+     "parameter '--duration': got 1000000000000.0, allowed: a finite float in [0, 1e+09]"),
+    (['--monte-carlo', '4', '--duration', '1e9'],
+     "parameter '--duration': 100000000001 samples (1e+09 s at 100 Hz) for 1 x a batch of 4 "
+     'members need about'),
+    (['--monte-carlo', '4', '--rate', '1e9'],
+     "parameter '--rate': got 1000000000.0, allowed: a finite float in (0, 100000]"),
+    (['--parameter', 'tuning_ratio', '--values', '0.01', '0.1', 'inf'],
+     "parameter '--values': COUNT must be a positive integer, got inf"),
+    (['--parameter', 'tuning_ratio', '--values', '0.01', 'inf', '3'],
+     "parameter 'tuning_ratio': got inf, allowed: a finite float in (0, 1e+06]"),
+    (['--parameter', 'gravity', '--values', '-1', '9.81', '3'],
+     "parameter 'gravity': got -1.0, allowed: "),
+    (['--monte-carlo', '4', '--tilt-sigma', '-1'],
+     "parameter '--tilt-sigma': got -1.0, allowed: a finite float in [0, 3.14159]"),
+    (['--monte-carlo', '4', '--seed', '-1'],
+     "parameter '--seed': got -1, allowed: a finite int in [0, 9.0072e+15]"),
+    (['--monte-carlo', '4', '--batch-size', '0'],
+     "parameter '--batch-size': got 0, allowed: a finite int in [1, 2.14748e+09]"),
+    (['--monte-carlo', '4', '--workers', '100000'],
+     "parameter '--workers': got 100000, allowed: a finite int in [0, 256]"),
+]
+
+
+def test_sizes_and_options_are_checked_before_anything_runs(tmp_path):
+    """Subprocess runs: exit 2, one line naming the option and the number, no traceback."""
+    for args, want in REFUSED:
+        done = _cli('sweep', *args, '-o', str(tmp_path / 'out'), cwd=tmp_path)
+        assert done.returncode == 2, (args, done.stdout, done.stderr)
+        assert done.stderr.count('\n') == 1 and 'Traceback' not in done.stderr, done.stderr
+        assert done.stderr.startswith('gyro-platform: error: ' + want), (want, done.stderr)
+        assert not (tmp_path / 'out').exists() and not (tmp_path / 'bags').exists()
+
+
+def test_the_table_and_the_files_use_the_name_swept(tmp_path, capsys):
+    """tuning_ratio swept: the table, the plot label and swept.csv say tuning_ratio."""
+    out = tmp_path / 'tr'
+    assert main(['sweep', '--scenario', 'circle', '--duration', '10', '--rate', '10',
+                 '--parameter', 'tuning_ratio', '--values', '0.5', '1.5', '3',
+                 '-o', str(out)]) == 0
+    text = capsys.readouterr().out
+    assert re.search(r'^ *tuning_ratio I1/\(lm R\) +max tilt/rad', text, re.M), text
+    with open(out / 'swept.csv', encoding='utf-8') as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ['member', 'tuning_ratio', 'max_tilt_rad', 'max_tilt_time_s',
+                             'final_tilt_rad']
+    assert [float(r['tuning_ratio']) for r in rows] == [0.5, 1.0, 1.5]
+    summary = np.loadtxt(out / 'summary.csv', delimiter=',', skiprows=1)
+    assert [float(r['max_tilt_rad']) for r in rows] == list(summary[:, -7])

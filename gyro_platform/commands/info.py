@@ -18,7 +18,10 @@ from gyro_platform.bag.data_section import (DataSection, MESSAGE_HEAD, OP_CHANNE
                                             OP_SCHEMA, parse_channel, parse_schema)
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import INCOMPLETE_KEY
+from gyro_platform.report import gate_counters, input_summary, no_input_spans
 import numpy as np
+
+DIAGNOSTICS_TOPIC = '/diagnostics'
 
 HEADER_TYPES = ('std_msgs/Header', 'std_msgs/msg/Header', 'Header')
 
@@ -55,13 +58,14 @@ def has_header(schema_encoding: str, definition: bytes) -> bool:
 
 
 class TopicStamps:
-    """The stamps (ns) of one topic, per chunk: a list of int64 arrays."""
+    """The stamps (ns) of one topic, per chunk: a list of int64 arrays; its last message."""
 
     def __init__(self, header: bool):
         self.header = header
         self.stamps: list[np.ndarray] = []
         self.logs: list[np.ndarray] = []
         self.undecoded = 0
+        self.last: bytes | None = None      # the CDR of the last message (/diagnostics only)
 
     def rate(self) -> tuple[float | None, str, np.ndarray]:
         """(rate Hz or None, which times it came from, those times)."""
@@ -79,12 +83,14 @@ def _field(head: np.ndarray, at: int, dtype: str) -> np.ndarray:
     return np.ascontiguousarray(head[:, at:at + 4]).view(dtype)[:, 0].astype(np.int64)
 
 
-def scan_stamps(files: list[str]) -> dict[str, TopicStamps]:
-    """Topic -> its header stamps and log times, streamed a chunk at a time."""
+def scan_stamps(files: list[str], keep_last: tuple = (DIAGNOSTICS_TOPIC,)
+                ) -> dict[str, TopicStamps]:
+    """Topic -> its header stamps and log times (and, for ``keep_last``, its last message)."""
     topics: dict[str, TopicStamps] = {}
     for file in files:
         schemas: dict[int, bool] = {}
         channels: dict[int, TopicStamps] = {}
+        keep: set[int] = set()
         for records in DataSection(file).buffers():
             data, buf = records.data, records.buf
             op, off, length = records.op, records.off, records.length
@@ -97,6 +103,8 @@ def scan_stamps(files: list[str]) -> dict[str, TopicStamps]:
                         cid, sid, topic, _, _ = parse_channel(data, int(off[r]), int(length[r]))
                         channels[cid] = topics.setdefault(topic,
                                                           TopicStamps(schemas.get(sid, False)))
+                        if topic in keep_last:
+                            keep.add(cid)
                 except (ValueError, UnicodeDecodeError, struct.error):
                     continue          # a damaged declaration: its messages count as undeclared
             msgs = np.flatnonzero((op == OP_MESSAGE) & (length >= 22))
@@ -121,6 +129,9 @@ def scan_stamps(files: list[str]) -> dict[str, TopicStamps]:
                     continue
                 mine = cids == cid
                 entry.logs.append(logs[mine])
+                if int(cid) in keep:
+                    r = int(np.flatnonzero(mine)[-1])
+                    entry.last = bytes(data[int(d[r]):int(d[r]) + int(data_len[r])])
                 if entry.header:
                     entry.stamps.append(stamps[mine & decodable])
                     entry.undecoded += int(np.count_nonzero(mine & ~decodable))
@@ -144,7 +155,7 @@ def run(args) -> int:
     print(f'start:     {iso(info.start_ns)}  ({info.start_ns / 1e9:.3f} s)  log time')
     print(f'end:       {iso(info.end_ns)}  ({info.end_ns / 1e9:.3f} s)')
     print(f'duration:  {duration:.3f} s of log time')
-    rows, notes = [], []
+    rows, notes, losses = [], [], []
     for topic in info.topics.values():
         entry = stamps.get(topic.name)
         rate, source, times = entry.rate() if entry else (None, '-', np.zeros(0))
@@ -153,17 +164,37 @@ def run(args) -> int:
                          'little- or big-endian CDR): rate from the log times')
         first = times.min() / 1e9 if len(times) else 0.0
         span = (times.max() - times.min()) / 1e9 if len(times) else 0.0
-        rows.append((topic.name, topic.count, rate, source, first, span, topic.type))
+        missing = None
+        if source == 'stamps' and rate is not None:
+            # at the median rate the span holds this many samples: the rest never arrived
+            missing = max(0, int(round(span * rate)) + 1 - len(np.unique(times)))
+            spans = no_input_spans(times)
+            if missing and spans:
+                longest = max(spans, key=lambda s: s[1] - s[0])
+                losses.append(f'{topic.name}: {missing} of {missing + len(np.unique(times))} '
+                              f'samples missing at {rate:.6g} Hz, {len(spans)} spans without '
+                              f'input, the longest {(longest[1] - longest[0]) / 1e9:.3f} s '
+                              f'from {longest[0] / 1e9:.3f} s')
+        rows.append((topic.name, topic.count, rate, source, first, span, missing, topic.type))
     width = max([len(r[0]) for r in rows] + [5])
     print(f"{'topic':<{width}}  {'count':>9}  {'rate/Hz':>10}  {'from':<8}  {'first/s':>15}  "
-          f"{'span/s':>11}  type")
-    for name, count, rate, source, first, span, msg_type in rows:
+          f"{'span/s':>11}  {'missing':>8}  type")
+    for name, count, rate, source, first, span, missing, msg_type in rows:
         shown = f'{rate:10.3f}' if rate is not None else f"{'n/a':>10}"
+        lost = f'{missing:>8}' if missing is not None else f"{'-':>8}"
         print(f'{name:<{width}}  {count:>9}  {shown}  {source:<8}  {first:>15.3f}  '
-              f'{span:>11.3f}  {msg_type}')
+              f'{span:>11.3f}  {lost}  {msg_type}')
     print('rate/Hz = 1 / the median interval between consecutive header stamps (from: stamps),'
           '\nor between log times for types without a header (from: log time); first/s and '
-          'span/s:\nthe first of those times and the span to the last, in seconds.')
+          'span/s:\nthe first of those times and the span to the last, in seconds; missing: '
+          'the samples the\nspan holds at that rate less those present (never recorded).')
     for note in notes:
         print(note)
+    diagnostics = stamps.get(DIAGNOSTICS_TOPIC)
+    counters, source = gate_counters(reader.custom_data(),
+                                     diagnostics.last if diagnostics else None)
+    if counters is not None:
+        print(f'input gate: {input_summary(counters, source)}')
+    for line in losses:
+        print(f'LOST: {line}')
     return 0

@@ -14,16 +14,20 @@ printed for up to :data:`TABLE_ROWS` members; all of them are in ``summary.csv``
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
 
 from gyro_platform.campaign import (CampaignMismatchError, DEFAULT_BATCH_SIZE,
                                     DEFAULT_ENVELOPE_POINTS, Members, run_campaign)
-from gyro_platform.commands.motion import add_motion_arguments, motion_of, motion_title
+from gyro_platform.commands.motion import (add_motion_arguments, check_memory, motion_of,
+                                           motion_samples, motion_title, option_spec)
 from gyro_platform.config import core_params, load_params_file
-from gyro_platform.core.campaign import PERCENTILE_ERROR
-from gyro_platform.core.parameters import ParameterError
+from gyro_platform.core.campaign import batch_bounds, PERCENTILE_ERROR
+from gyro_platform.core.parameters import (CORE_BY_NAME, CORE_PARAMETERS, ParameterError,
+                                           ParamSpec)
+from gyro_platform.progress import progress_bar
 from gyro_platform.units import tilt_unit
 import numpy as np
 
@@ -92,66 +96,139 @@ def fresh_directory(parent: str = BAGS, prefix: str = 'sweep') -> str:
             path = f'{base}_{n}'
 
 
-def _members(args, params) -> tuple[Members, np.ndarray, str] | str:
-    """Return the members, the x value of each and its label; or an error message."""
+# Options without a row in the parameter table: rows of their own, checked the same way
+_P = ParamSpec
+TILT_SIGMA = _P('--tilt-sigma', 'float', 1e-3, 'rad', 'Std. dev. of each initial tilt.',
+                low=0.0, high=math.pi)
+INITIAL_TILT = _P('--initial-tilt', 'float', 0.0, 'rad', 'Initial tilt about x.',
+                  low=-math.pi, high=math.pi)
+MEMBERS = _P('--monte-carlo', 'int', 0, '-', 'Members.', low=0, high=2**53)
+BATCH_SIZE = _P('--batch-size', 'int', DEFAULT_BATCH_SIZE, '-', 'Members per batch.', low=1,
+                high=2**31)
+ENVELOPE_POINTS = _P('--envelope-points', 'int', DEFAULT_ENVELOPE_POINTS, '-',
+                     'Envelope time points.', low=2, high=2**31)
+WORKERS = _P('--workers', 'int', 0, '-', 'Local worker processes.', low=0, high=256)
+TUNING = _P(TUNING_RATIO, 'float', 1.0, '-', 'I1/(lm R).', low=0.0, high=1e6, open_low=True)
+# Bytes held per member (its inputs, its summary row, the tables written from them) and per
+# sample and member of a batch (the tilt the envelope is made from), for the size checks
+MEMBER_BYTES = 256
+TILT_BYTES = 8
+
+
+def check_options(args) -> None:
+    """Check every numeric option by its row (ParameterError, one line naming the option)."""
+    args.monte_carlo = MEMBERS.check(args.monte_carlo)
+    args.tilt_sigma = TILT_SIGMA.check(args.tilt_sigma)
+    args.seed = option_spec('--seed', CORE_BY_NAME['noise_seed']).check(args.seed)
+    args.initial_tilt = INITIAL_TILT.check(args.initial_tilt)
+    args.batch_size = BATCH_SIZE.check(args.batch_size)
+    args.envelope_points = ENVELOPE_POINTS.check(args.envelope_points)
+    args.workers = WORKERS.check(args.workers)
+
+
+def swept_values(args) -> np.ndarray:
+    """
+    Return the values of a sweep, checked by the swept parameter's row (tuning_ratio > 0).
+
+    COUNT must be a positive integer whose members fit in memory.
+    """
+    start, stop, count = args.values
+    if not (math.isfinite(count) and count >= 1 and count == int(count)):
+        raise ParameterError('--values', f'COUNT must be a positive integer, got {count!r}')
+    name = args.parameter
+    spec = TUNING if name == TUNING_RATIO else CORE_BY_NAME.get(name)
+    if spec is None or spec.kind not in ('float', 'int'):
+        numeric = ', '.join(s.name for s in CORE_PARAMETERS if s.kind in ('float', 'int'))
+        raise ParameterError(str(name), f'not a numeric parameter to sweep: {TUNING_RATIO} or '
+                                        f'one of {numeric}')
+    for value in (start, stop):
+        spec.check(int(value) if spec.kind == 'int' and value == int(value) else value)
+    check_memory('--values', int(count) * MEMBER_BYTES, f'{int(count)} members',
+                 'sweep fewer values per campaign')
+    return np.linspace(start, stop, int(count))
+
+
+def _members(args, params) -> tuple[Members, np.ndarray, str]:
+    """Return the members, the x value of each and its label (the name the user swept)."""
     radius = params.get('earth_radius', 6_371_000.0)
     lm = params.get('pendulosity', 1.0)
     if args.monte_carlo:
+        check_memory('--monte-carlo', args.monte_carlo * MEMBER_BYTES,
+                     f'{args.monte_carlo} members', 'run fewer members per campaign (several '
+                     'campaigns, each with its own --seed)')
         rng = np.random.default_rng(args.seed)
         tilts = np.zeros((args.monte_carlo, 3))
         tilts[:, :2] = rng.normal(0.0, args.tilt_sigma, (args.monte_carlo, 2))
         return Members(initial_error=tilts), np.hypot(tilts[:, 0], tilts[:, 1]), \
             'initial tilt (rad)'
-    start, stop, count = args.values
-    if count < 1 or count != int(count):
-        return '--values COUNT must be a positive integer'
-    x = np.linspace(start, stop, int(count))
+    x = swept_values(args)
     name, values = args.parameter, x
     if name == TUNING_RATIO:
+        # the kernel takes the inertia; the tables and plots say what the user swept
         name, values = 'equatorial_inertia', x * lm * radius
         params.setdefault('polar_inertia', lm * radius)
-    label = 'I1/(lm R)' if args.parameter == TUNING_RATIO else args.parameter
+    label = f'{TUNING_RATIO} I1/(lm R)' if args.parameter == TUNING_RATIO else args.parameter
     return (Members(initial_error=np.tile([args.initial_tilt, 0.0, 0.0], (len(x), 1)),
                     overrides={name: values}), x, label)
 
 
+def _check_sizes(args, members_count: int) -> None:
+    """Refuse a run whose base motion and batches would not fit in memory (before both)."""
+    batch = min(args.batch_size, members_count)
+    workers = max(1, args.workers)
+    motion_samples(args, TILT_BYTES * batch * workers,
+                   f'for {workers} x a batch of {batch} members',
+                   f', or a smaller --batch-size (now {args.batch_size})')
+
+
 def run(args) -> int:
     """Run the sweep described by the parsed ``args``; returns the exit status."""
-    if (args.monte_carlo > 0) == (args.parameter is not None):
+    if (args.monte_carlo != 0) == (args.parameter is not None):
         return _fail('give exactly one of --monte-carlo M or --parameter NAME --values ...')
     if args.parameter is not None and args.values is None:
         return _fail('--parameter needs --values START STOP COUNT')
-    if args.workers < 0 or (args.workers and args.scheduler):
+    if args.workers and args.scheduler:
         return _fail('give --workers N (N > 0) or --scheduler ADDRESS, not both')
-    if args.batch_size < 1 or args.envelope_points < 2:
-        return _fail('--batch-size must be >= 1 and --envelope-points >= 2')
+    try:
+        check_options(args)
+        if args.parameter is not None:
+            args.values = [args.values[0], args.values[1], args.values[2]]
+            swept_values(args)          # COUNT and the values, before the motion is made
+        count = args.monte_carlo or int(args.values[2])
+        _check_sizes(args, count)
+    except ParameterError as err:
+        return _fail(str(err))
     params, heading = {}, 0.0
     if args.params:
         values = load_params_file(args.params)
         params, heading = core_params(values), values['odometry_heading']
     params['system'] = args.system or params.get('system') or (
         'physical_pendulum' if args.parameter == TUNING_RATIO else 'schuler_pendulum')
-    made = _members(args, params)
-    if isinstance(made, str):
-        return _fail(made)
-    members, x, x_label = made
     try:
+        members, x, x_label = _members(args, params)
         motion = motion_of(args, heading)
-    except ValueError as err:
+    except (ParameterError, ValueError) as err:
         return _fail(str(err))
     output = args.output or fresh_directory()
+    bar = progress_bar(len(batch_bounds(len(members), args.batch_size)), 'batches')
     try:
         result = run_campaign(params, motion, members, output, batch_size=args.batch_size,
                               envelope_points=args.envelope_points, workers=args.workers or None,
-                              scheduler=args.scheduler)
+                              scheduler=args.scheduler, on_batch=bar.done)
     except (ParameterError, CampaignMismatchError, ValueError) as err:
         _remove_if_empty(output, keep=args.output is not None)
         return _fail(str(err))
+    finally:
+        bar.close()
     print(_table(x, x_label, result.summary))
     where = (f'{args.workers} local workers' if args.workers else
              f'scheduler {args.scheduler}' if args.scheduler else 'this process')
     print(f'campaign: {output} ({result.batches_run} batches run on {where}, '
           f'{result.batches_skipped} already done, {result.wall_s:.1f} s)')
+    if not args.monte_carlo:
+        print(f'swept: {write_swept(output, args.parameter, x, result.summary)} '
+              f"({args.parameter} per member; summary.csv has the kernel's "
+              f"{', '.join(members.overrides)})")
     title = f'{motion_title(args)}, {len(members)} platforms'
     plots = [_plot_envelope(os.path.join(output, 'envelope.png'), result.envelope, title)]
     if not args.monte_carlo:
@@ -159,6 +236,16 @@ def run(args) -> int:
                                     result.summary['max_tilt'], title))
     print('plots: ' + ', '.join(plots))
     return 0
+
+
+def write_swept(output: str, name: str, x: np.ndarray, summary: dict) -> str:
+    """Write ``swept.csv``: each member's swept value under the name swept, and its outcome."""
+    path = os.path.join(output, 'swept.csv')
+    table = np.column_stack([np.arange(len(x)), x, summary['max_tilt'],
+                             summary['max_tilt_time'], summary['final_tilt']])
+    np.savetxt(path, table, fmt=['%d'] + ['%.17g'] * 4, delimiter=',', comments='',
+               header=f'member,{name},max_tilt_rad,max_tilt_time_s,final_tilt_rad')
+    return path
 
 
 def _remove_if_empty(path: str, keep: bool) -> None:
