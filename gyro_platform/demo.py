@@ -347,6 +347,10 @@ def summarise(bag: str, values: dict, samples: int,
     try:
         tuned, tuned_series = analyse(bag, sent=sent)
     except BagReadError as err:
+        print()
+        print(f'demo: LOST all {samples} samples before the node: it simulated none (the '
+              'best-effort input dropped them: on a busy machine the node can match '
+              "base_motion's publishers after they are done); nothing to measure")
         print(f'demo: {err}')
         return 1
     detuned_bag = bag + '_detuned'

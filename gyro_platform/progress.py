@@ -7,6 +7,7 @@ table piped on stays clean.
 """
 from __future__ import annotations
 
+import shutil
 import sys
 import threading
 
@@ -24,7 +25,7 @@ class ProgressBar:
         if _isatty(self.stream):
             from tqdm import tqdm
             self._bar = tqdm(total=self.total, desc=desc, unit=unit, file=self.stream,
-                             mininterval=0.5, leave=True, dynamic_ncols=True)
+                             mininterval=0.5, leave=True, **_size())
         else:
             self._lines = lines
 
@@ -63,6 +64,12 @@ class ProgressBar:
         self.close()
 
 
+def _size() -> dict:
+    """Return the terminal size for tqdm; 80 x 24 when it reports 0 (tqdm draws nothing)."""
+    size = shutil.get_terminal_size((80, 24))
+    return {'ncols': size.columns or 80, 'nrows': size.lines or 24}
+
+
 def _isatty(stream) -> bool:
     try:
         return bool(stream.isatty())
@@ -93,7 +100,7 @@ class ElapsedBar:
         if _isatty(self.stream):
             from tqdm import tqdm
             bar = tqdm(total=None, desc=self.desc, file=self.stream, leave=True,
-                       bar_format='{desc}: {elapsed} elapsed')
+                       bar_format='{desc}: {elapsed} elapsed', **_size())
 
             def tick():
                 while not self._stop.wait(0.5):

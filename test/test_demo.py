@@ -75,8 +75,8 @@ def test_demo_says_any_loss_in_its_first_summary_line(demo):
     """The first line after the run: all samples arrived, or how many were lost and where."""
     _, out = demo
     lines = out.splitlines()
-    first = next(i for i, line in enumerate(lines) if line.startswith(('demo: all ',
-                                                                        'demo: LOST ')))
+    heads = ('demo: all ', 'demo: LOST ')
+    first = next(i for i, line in enumerate(lines) if line.startswith(heads))
     assert first < next(i for i, line in enumerate(lines) if line.startswith('system '))
     sent, simulated = map(int, re.search(r'samples: (\d+) published by base_motion, (\d+) '
                                          'simulated by the node', out).groups())

@@ -101,15 +101,23 @@ def scenario_samples(args) -> int:
     return samples
 
 
-def motion_samples(args, bytes_per_sample: float, what: str, hint: str) -> int | None:
+def motion_samples(args, bytes_per_sample: float, what: str, hint: str) -> int:
     """
     Check ``--duration``/``--rate`` and the memory of a scenario run; its sample count.
 
-    ``bytes_per_sample``: what the command holds per sample besides the motion itself.  None
-    for a bag's motion (its size is the bag's).
+    ``bytes_per_sample``: what the command holds per sample besides the motion itself; for a
+    bag's motion the samples are its ``/base/velocity`` messages.
     """
     if args.bag:
-        return None
+        # the bag's velocity messages bound its samples (read from the index, not the data)
+        from gyro_platform.bag.reader import BagReader
+        info = BagReader(args.bag).info()
+        topic = next((t for t in info.topics.values() if t.name == '/base/velocity'), None)
+        samples = topic.count if topic is not None else info.message_count
+        check_memory('--bag', samples * (MOTION_BYTES_PER_SAMPLE + bytes_per_sample),
+                     f'{samples} samples of {args.bag} {what}',
+                     f'cut the bag into parts{hint}')
+        return samples
     samples = scenario_samples(args)
     check_memory('--duration', samples * (MOTION_BYTES_PER_SAMPLE + bytes_per_sample),
                  f'{samples} samples ({args.duration:g} s at {args.rate:g} Hz) {what}',
