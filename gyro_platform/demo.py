@@ -4,7 +4,8 @@
 1. ``gyro_platform_node`` with ``config/schuler_pendulum.yaml`` as it is (a Schuler-tuned
    pendulum at 45° N, tilted 1 mrad = 3.4 arcmin at the start), recording, and
    ``base_motion`` flying the ``aircraft`` scenario (250 m/s boxes with 90° turns) from the
-   same latitude, as processes (no launch package exists on these wheels);
+   same latitude, as processes (no launch package exists on these wheels); base_motion is
+   held back until the node has matched its publishers (:class:`DiagnosticsWatch`);
 2. two Schuler periods of scenario time (2 × 2π√(R/g) = 10 127 s) at 5 Hz, 100 times faster
    than real time: about 100 s of wall time, 500 samples a second on the wire, stamped from
    the wall clock at the start on (base_motion's ``start_time``: the demo knows every stamp
@@ -92,7 +93,17 @@ def _shown(path: str) -> str:
 
 
 class DiagnosticsWatch:
-    """Follows the node's ``published`` count on /diagnostics (cheap: 1 Hz)."""
+    """
+    Follows the node's /diagnostics (1 Hz); holds base_motion back until the node matched it.
+
+    The node's ``published`` count says how far the run is.  A best-effort reader drops the
+    samples of a writer it has not matched yet, and on a busy machine the node matched
+    base_motion's writers seconds after base_motion had matched the node (the first 752 s of
+    a flight lost).  base_motion runs with ``wait_for_subscribers``
+    2: the node is one subscriber, and this watch adds the second on each input topic only
+    when the node's /diagnostics say it has matched a publisher on each (its
+    ``*_publishers``); once samples flow they are removed.
+    """
 
     def __init__(self):
         import rclpy
@@ -102,6 +113,8 @@ class DiagnosticsWatch:
         self.node = rclpy.create_node('gyro_platform_demo')
         self.published = 0
         self.message = ''
+        self.matched = False            # the node has matched base_motion's publishers
+        self._holders = []
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on, 10)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -112,6 +125,26 @@ class DiagnosticsWatch:
                 values = {kv.key: kv.value for kv in status.values}
                 self.published = int(values.get('published', self.published))
                 self.message = status.message
+                publishers = [values.get(f'{k}_publishers', '0')
+                              for k in ('velocity', 'acceleration', 'fix')]
+                if not self.matched and all(p.isdigit() and int(p) > 0 for p in publishers):
+                    self.matched = True
+                    self._release()
+                if self.published and self._holders:
+                    for sub in self._holders:       # samples flow: no need to hold any more
+                        self.node.destroy_subscription(sub)
+                    self._holders = []
+
+    def _release(self):
+        """Become base_motion's second subscriber on each of its topics: it starts."""
+        from geometry_msgs.msg import AccelStamped, TwistStamped
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import NavSatFix
+        for topic, msg_type in (('/base/velocity', TwistStamped),
+                                ('/base/acceleration', AccelStamped),
+                                ('/base/fix', NavSatFix)):
+            self._holders.append(self.node.create_subscription(
+                msg_type, topic, lambda _msg: None, qos_profile_sensor_data))
 
     def _spin(self):
         try:
@@ -154,7 +187,7 @@ def _run_processes(config, values, bag, duration, rate, time_scale, log,
         motion = subprocess.Popen([
             _script('base_motion'), '--ros-args', '-p', f'scenario:={SCENARIO}',
             '-p', f'rate:={rate}', '-p', f'duration:={duration}',
-            '-p', f'time_scale:={time_scale}', '-p', 'wait_for_subscribers:=1',
+            '-p', f'time_scale:={time_scale}', '-p', 'wait_for_subscribers:=2',
             '-p', f'start_time:={start_time!r}',
             '-p', f"initial_latitude:={values['initial_latitude']}",
             '-p', f"initial_longitude:={values['initial_longitude']}",

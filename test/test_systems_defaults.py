@@ -79,3 +79,26 @@ def test_lagrange_top_says_what_to_add(ship):
                     'initial_error': [0.1, 0.0, 0.0], 'max_step': 0.001},
                    ship['t'][:200], ship['velocity'][:200], ship['acceleration'][:200])
     assert np.ptp(top.tilt) > 1e-3          # polar_inertia 0 = I1: a hanging pendulum swings
+
+
+@pytest.mark.parametrize('system', SYSTEMS)
+def test_config_file_predicts_its_period(system):
+    """
+    The period ``report`` predicts from each config file: 2π√(I1/(lm g)) in closed form.
+
+    The physical pendulum's own (I1 = 0.2 kg m², lm = 1 kg m: 0.897 s), the Schuler period
+    2π√(R/g) for every Schuler-tuned system, none for the top (and it says why).
+    """
+    import math
+    from gyro_platform.report import predicted_period
+    values = core_params(load_params_file(os.path.join(CONFIG, f'{system}.yaml')))
+    period, why = predicted_period(values)
+    g = values['gravity']
+    if system == 'lagrange_top':
+        assert period is None and 'no pendulum period' in why
+    elif system == 'physical_pendulum':
+        assert period == pytest.approx(2 * math.pi * math.sqrt(0.2 / (1.0 * g)), rel=1e-14)
+    else:
+        assert why == ''
+        assert period == pytest.approx(2 * math.pi * math.sqrt(values['earth_radius'] / g),
+                                       rel=1e-12)
