@@ -7,7 +7,7 @@ papers' equation numbers, is in docs/physics.md.
 """
 from gyro_platform.campaign import run_campaign  # noqa: F401
 from gyro_platform.core.ensemble import EnsembleResult, simulate_ensemble  # noqa: F401
-from gyro_platform.core.errors import KinematicsError  # noqa: F401
+from gyro_platform.core.errors import KinematicsError, NonFiniteStateError  # noqa: F401
 from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError  # noqa: F401
 from gyro_platform.core.simulator import (  # noqa: F401
     PlatformState, simulate, SimulationResult, Simulator,

@@ -97,3 +97,28 @@ def test_members_across_chunks_and_failure():
     with pytest.raises(ParameterError, match='member 1: 2H'):
         simulate_ensemble({'system': 'gyrohorizoncompass'}, t, vel, acc,
                           overrides={'angular_momentum': [1e9, 1e-3]})
+
+
+def test_a_member_whose_state_becomes_non_finite_is_named(monkeypatch):
+    """
+    A member whose state became non-finite stops the ensemble with NonFiniteStateError.
+
+    Member 2's drift is forced past its range into its configuration (no valid parameter does
+    this); the error names the member, never a NaN result.
+    """
+    from gyro_platform.core import ensemble
+    from gyro_platform.core.errors import NonFiniteStateError
+    from gyro_platform.core.kernel.layout import C_DRIFT, C_ERRORS
+    made = ensemble._config
+
+    def broken(p, member):
+        cfg = made(p, member)
+        if member == 2:
+            cfg[C_DRIFT], cfg[C_ERRORS] = 1e300, 1.0
+        return cfg
+
+    monkeypatch.setattr(ensemble, '_config', broken)
+    t, vel, acc = circle(n=10)
+    with pytest.raises(NonFiniteStateError, match='^member 2: the state became non-finite'):
+        simulate_ensemble({'system': 'ins_platform'}, t, vel, acc,
+                          initial_error=np.zeros((4, 3)))

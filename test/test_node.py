@@ -176,10 +176,9 @@ def test_fix_replaces_dead_reckoned_position(launch, io, ros):
     t = on_stamps(np.arange(50) * 0.05)
     v = np.tile([30.0, 40.0, 0.0], (50, 1))
     for k in paced(ros, range(50)):
-        if k == 20:
+        if k == 20:     # the fix applies to the sample of its stamp, whenever it is taken
             io.send_fix(t[k], 10.0, 20.0)
-            n = len(io.diagnostics)  # one diagnostics period later the fix has been taken
-            wait_for(lambda: len(io.diagnostics) > n, 10.0, 'a diagnostics tick')
+            io.wait_diagnostics(lambda d: values_of(d).get('fixes') == '1', 'the fix taken')
         io.send_velocity(t[k], v[k])
     io.wait_outputs(50)
     pos = np.full((50, 2), np.nan)

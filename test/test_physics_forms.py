@@ -2,6 +2,9 @@
 import math
 
 from gyro_platform import KinematicsError, ParameterError, simulate, Simulator
+from gyro_platform.core import simulator as core_simulator
+from gyro_platform.core.errors import NonFiniteStateError
+from gyro_platform.core.kernel.layout import C_DRIFT, C_ERRORS
 import numpy as np
 from paths import smooth_manoeuvre
 import pytest
@@ -145,6 +148,16 @@ def test_unstabilised_second_order_form_drifts_in_darboux_trihedron():
     ({'system': 'general', 'spin_law': 'wobble'}, 'spin_law'),
     ({'max_step': 'fast'}, 'max_step'),
     ({'pendulosity': True}, 'pendulosity'),
+    # physical ranges (a drift of 1000 rad/s is no gyro), and integers of any size
+    ({'system': 'ins_platform', 'drift_rate': [1000.0, 0.0, 0.0]}, 'drift_rate'),
+    ({'system': 'ins_platform', 'drift_rate': [10**400, 0, 0]}, 'drift_rate'),
+    ({'system': 'ins_platform', 'drift_bias_sigma': 0.5}, 'drift_bias_sigma'),
+    ({'initial_error': [4.0, 0.0, 0.0]}, 'initial_error'),
+    ({'max_step': 3600.0}, 'max_step'),
+    ({'gravity': 10**400}, 'gravity'),
+    ({'noise_seed': 10**400}, 'noise_seed'),
+    ({'noise_seed': -10**400}, 'noise_seed'),
+    ({'initial_error_rate': [0.0, -10**400, 0.0]}, 'initial_error_rate'),
 ])
 def test_bad_parameters_raise_one_clear_error(params, name):
     with pytest.raises(ParameterError) as info:
@@ -154,6 +167,44 @@ def test_bad_parameters_raise_one_clear_error(params, name):
     assert message.startswith(f"parameter '{name}'")
     assert '\n' not in message
     assert 'allowed' in message or 'needs' in message or 'known' in message
+
+
+def test_a_range_is_said_with_its_limit_and_a_huge_integer_briefly():
+    """The one line names the key and the limit; a 400-digit integer is shown shortened."""
+    with pytest.raises(ParameterError) as info:
+        Simulator({'system': 'ins_platform', 'drift_rate': [1000.0, 0.0, 0.0]})
+    assert str(info.value) == ("parameter 'drift_rate': got [1000.0, 0.0, 0.0], allowed: a "
+                               'list of 3 finite numbers, each in [-0.01, 0.01]')
+    with pytest.raises(ParameterError) as info:
+        Simulator({'gravity': 10**400})
+    assert len(str(info.value)) < 160 and 'in (0, 10000]' in str(info.value)
+
+
+def test_a_state_that_becomes_non_finite_raises_naming_the_sample(monkeypatch):
+    """
+    simulate() and Simulator.step raise NonFiniteStateError, never return NaN.
+
+    The drift is forced past its range into the configuration: no valid parameter does this.
+    """
+    t = np.arange(5) * 0.1
+    v = np.tile([10.0, 0.0, 0.0], (5, 1))
+    sim = Simulator({'system': 'ins_platform'})
+    sim.config[C_DRIFT], sim.config[C_ERRORS] = 1e300, 1.0
+    sim.step(0.0, v[0])
+    with pytest.raises(NonFiniteStateError) as info:
+        sim.step(0.1, v[1])
+    assert str(info.value).startswith('sample 1: the state became non-finite in the interval '
+                                      'ending at t=0.1 s')
+    assert info.value.index == 1 and sim.sample_count == 1     # nothing committed
+
+    class Broken(Simulator):
+        def __init__(self, params):
+            super().__init__(params)
+            self.config[C_DRIFT], self.config[C_ERRORS] = 1e300, 1.0
+
+    monkeypatch.setattr(core_simulator, 'Simulator', Broken)
+    with pytest.raises(NonFiniteStateError, match='^sample 1: '):
+        simulate({'system': 'ins_platform'}, t, v)
 
 
 def test_upright_top_accepts_negative_pendulosity():

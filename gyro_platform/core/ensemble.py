@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gyro_platform.core.errors import kernel_error
+from gyro_platform.core.errors import kernel_error, NonFiniteStateError
 from gyro_platform.core.kernel import batch
 from gyro_platform.core.kernel.layout import (C_FORM, C_IDEAL, C_NEED_DARBOUX, C_SPIN_LAW,
                                               C_TRIHEDRON, C_TWO_H, KIN_SIZE, make_config,
@@ -250,6 +250,13 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, names: np.ndarray, 
                                  two_h=float(cfg_g[m, C_TWO_H]))
             raise ParameterError('angular_momentum', f'member {int(names[m])}: '
                                  + str(cause).split(': ', 1)[1])
+        bad = np.flatnonzero(~np.isfinite(z).all(axis=1).reshape(-1)[:m_count])
+        if bad.size:      # the model broke down for a member: never a NaN result
+            i = done + count - 1
+            raise NonFiniteStateError(
+                f'member {int(names[bad[0]])}: the state became non-finite by sample {i} '
+                f'(t={float(t[i])!r} s): the parameters are outside where the model holds '
+                '(docs/physics.md)', index=i)
         done += count
     best = best.transpose(1, 0, 2).reshape(3, -1)[:, :m_count]
     final = final[:m_count]

@@ -11,14 +11,30 @@ from __future__ import annotations
 import math
 
 from gyro_platform.core.kernel.layout import (
-    ERR_ACCELERATION, ERR_ANGULAR_MOMENTUM, ERR_FIX, ERR_ORDER, ERR_POLE, ERR_SLOW, ERR_STEPS,
-    ERR_TIME, ERR_VELOCITY, LATITUDE_LIMIT_DEG, MAX_INTERVAL_STEPS,
+    ERR_ACCELERATION, ERR_ANGULAR_MOMENTUM, ERR_FIX, ERR_NONFINITE, ERR_ORDER, ERR_POLE, ERR_SLOW,
+    ERR_STEPS, ERR_TIME, ERR_VELOCITY, LATITUDE_LIMIT_DEG, MAX_INTERVAL_STEPS,
 )
 from gyro_platform.core.parameters import ParameterError
 
 
 class KinematicsError(ValueError):
     """The reference trihedron is undefined for this base motion (pole, or v = 0 for Darboux)."""
+
+
+class NonFiniteStateError(ValueError):
+    """
+    The integrated state became non-finite although every input was finite: the run stops.
+
+    Raised by ``Simulator.step``, ``simulate()``, the ensembles and the input gate
+    (``Gate.feed``/``push``/``flush``) instead of giving a NaN output.  ``str(err)`` is one
+    line naming the sample (its time, and its stamp and event index from the gate); the CLI
+    and the replay print it and exit 2, the node reports it as a /diagnostics ERROR.
+    ``stamp_ns`` (int or None) and ``index`` (the sample or event index, or None) say where.
+    """
+
+    def __init__(self, message: str, stamp_ns: int | None = None, index: int | None = None):
+        self.stamp_ns, self.index = stamp_ns, index
+        super().__init__(message)
 
 
 def _numbers(value) -> str:
@@ -58,14 +74,27 @@ def kernel_message(status: int, value: float, *, t=None, velocity=None, accelera
         return (f'the sample interval ending at t={float(t)!r} s needs {int(value):,} RK4 steps '
                 f'of max_step, more than {MAX_INTERVAL_STEPS:,}: raise max_step or split the '
                 'motion')
+    if status == ERR_NONFINITE:
+        return (f'the state became non-finite in the interval ending at t={float(value)!r} s: '
+                'the parameters are outside where the model holds (docs/physics.md)')
     return f'kernel status {status}'
 
 
-def kernel_error(status: int, value: float, **sample) -> Exception:
-    """Make the exception of a refused sample: KinematicsError, ParameterError or ValueError."""
+def kernel_error(status: int, value: float, index: int | None = None,
+                 stamp_ns: int | None = None, **sample) -> Exception:
+    """
+    Make the exception of a refused sample: KinematicsError, ParameterError or ValueError.
+
+    ``index`` (the sample's, or the event's in the gate) and ``stamp_ns`` name the sample in a
+    NonFiniteStateError.
+    """
     text = kernel_message(status, value, **sample)
     if status in (ERR_POLE, ERR_SLOW):
         return KinematicsError(text)
     if status == ERR_ANGULAR_MOMENTUM:
         return ParameterError('angular_momentum', text)
+    if status == ERR_NONFINITE:
+        where = '' if index is None else f'sample {index}: '
+        where += '' if stamp_ns is None else f'stamp {stamp_ns / 1e9:.9f} s: '
+        return NonFiniteStateError(where + text, stamp_ns, index)
     return ValueError(text)

@@ -67,8 +67,14 @@ class ParamSpec:
         """Human-readable statement of what is allowed."""
         if self.choices:
             return 'one of ' + ', '.join(repr(c) for c in self.choices)
+        lo = '-inf' if self.low is None else f'{self.low:g}'
+        hi = 'inf' if self.high is None else f'{self.high:g}'
+        left = '(' if (self.open_low or self.low is None) else '['
+        right = ')' if self.high is None else ']'
         if self.kind == 'vector3':
-            return 'a list of 3 finite numbers'
+            if self.low is None and self.high is None:
+                return 'a list of 3 finite numbers'
+            return f'a list of 3 finite numbers, each in {left}{lo}, {hi}{right}'
         if self.kind == 'bool':
             return 'true or false'
         if self.kind == 'str':
@@ -77,15 +83,22 @@ class ParamSpec:
             return 'a non-empty frame id of printable characters without blanks'
         if self.kind == 'variance':
             return '-1 (not provided) or a finite variance >= 0'
-        lo = '-inf' if self.low is None else f'{self.low:g}'
-        hi = 'inf' if self.high is None else f'{self.high:g}'
-        left = '(' if (self.open_low or self.low is None) else '['
-        right = ')' if self.high is None else ']'
         return f'a finite {self.kind} in {left}{lo}, {hi}{right}'
 
+    def _within(self, num) -> bool:
+        """Whether a number (int or float, before any conversion) is inside the range."""
+        if self.low is not None and (num < self.low or (self.open_low and num == self.low)):
+            return False
+        return self.high is None or num <= self.high
+
     def check(self, value: Any) -> Any:
-        """Return the value converted to its kind, or raise :class:`ParameterError`."""
-        err = ParameterError(self.name, f'got {value!r}, allowed: {self.allowed()}')
+        """
+        Return the value converted to its kind, or raise :class:`ParameterError`.
+
+        Numbers are checked against the range before conversion, so an integer of any size is
+        refused with the same one line (never an OverflowError).
+        """
+        err = ParameterError(self.name, f'got {_shown(value)}, allowed: {self.allowed()}')
         if self.kind == 'str':
             if not isinstance(value, str) or (self.choices and value not in self.choices):
                 raise err
@@ -101,10 +114,14 @@ class ParamSpec:
             return value
         if self.kind == 'vector3':
             try:
-                vec = [float(v) for v in value]
-            except (TypeError, ValueError):
+                items = list(value)
+                if any(isinstance(v, bool) or (isinstance(v, int) and not self._within(v))
+                       for v in items):
+                    raise err
+                vec = [float(v) for v in items]
+            except (TypeError, ValueError, OverflowError):
                 raise err from None
-            if len(vec) != 3 or not all(math.isfinite(v) for v in vec):
+            if len(vec) != 3 or not all(math.isfinite(v) and self._within(v) for v in vec):
                 raise err
             return vec
         if isinstance(value, bool):
@@ -112,24 +129,28 @@ class ParamSpec:
         if self.kind == 'variance':
             try:
                 num = float(value)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise err from None
             if not (num == -1.0 or (0.0 <= num < math.inf)):
                 raise err
             return num
+        if isinstance(value, int) and not self._within(value):   # before float(): no overflow
+            raise err
         try:
             num = float(value) if self.kind == 'float' else int(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise err from None
         if self.kind == 'int' and num != value:
             raise err
-        if not math.isfinite(num):
-            raise err
-        if self.low is not None and (num < self.low or (self.open_low and num == self.low)):
-            raise err
-        if self.high is not None and num > self.high:
+        if not (math.isfinite(num) and self._within(num)):
             raise err
         return num
+
+
+def _shown(value: Any) -> str:
+    """Show the value in an error line: a huge integer shortened (one short line)."""
+    text = repr(value)
+    return text if len(text) <= 60 else f'{text[:24]}...{text[-12:]} ({len(text)} characters)'
 
 
 _P = ParamSpec
@@ -156,14 +177,14 @@ CORE_PARAMETERS: tuple[ParamSpec, ...] = (
        'Longitude of the pivot at the first sample.', low=-180.0, high=360.0, structural=True),
     _P('initial_error', 'vector3', (0.0, 0.0, 0.0), 'rad',
        'Rotation vector from the ideal platform frame to the actual one, in ideal axes, at the '
-       'first sample.', structural=True),
+       'first sample.', low=-math.pi, high=math.pi, structural=True),
     _P('initial_error_rate', 'vector3', (0.0, 0.0, 0.0), 'rad/s',
        'Angular velocity of the actual frame relative to the ideal one at the first sample, in '
        'ideal axes. Its z part is replaced by what the spin law fixes (see README).',
-       structural=True),
+       low=-1e5, high=1e5, structural=True),
     _P('max_step', 'float', 0.01, 's',
        'Largest integration step; a sample interval longer than this is split evenly.',
-       low=1e-6, high=3600.0, structural=True),
+       low=1e-6, high=100.0, structural=True),
     _P('pendulosity', 'float', 1.0, 'kg*m',
        'l*m: distance l from the pivot down to the centre of mass times the mass m. Negative '
        '(centre of mass above the pivot) only for lagrange_top.', low=-1e6, high=1e6,
@@ -196,22 +217,23 @@ ERROR_PARAMETERS: tuple[ParamSpec, ...] = (
     _P('disturbance_torque', 'vector3', (0.0, 0.0, 0.0), 'N*m',
        'Constant moment L added to M in C(1.1), platform axes (friction, unbalance). Its z '
        'part must be 0: the spin about z is prescribed. On ins_platform it is an accelerometer '
-       'bias of L/lm (m/s^2).', structural=True),
+       'bias of L/lm (m/s^2).', low=-1e6, high=1e6, structural=True),
     _P('drift_rate', 'vector3', (0.0, 0.0, 0.0), 'rad/s',
        "Constant gyro drift: a rate added to the platform's absolute angular velocity that its "
-       'gyros do not sense, platform axes. ins_platform only.', structural=True),
+       'gyros do not sense, platform axes. ins_platform only.', low=-1e-2, high=1e-2,
+       structural=True),
     _P('drift_noise_density', 'float', 0.0, 'rad/sqrt(s)',
        'White gyro drift per axis: its spectral density N, the angle random walk (1 deg/sqrt(h) '
-       '= 2.909e-4 rad/sqrt(s)). ins_platform only.', low=0.0, high=1.0, structural=True),
+       '= 2.909e-4 rad/sqrt(s)). ins_platform only.', low=0.0, high=1e-2, structural=True),
     _P('drift_bias_sigma', 'float', 0.0, 'rad/s',
        'First-order Gauss-Markov gyro bias per axis: its stationary standard deviation '
-       '(starts drawn from it). ins_platform only.', low=0.0, high=1.0, structural=True),
+       '(starts drawn from it). ins_platform only.', low=0.0, high=1e-2, structural=True),
     _P('drift_bias_time', 'float', 3600.0, 's',
        'Correlation time T of the Gauss-Markov bias: autocorrelation sigma^2 exp(-|tau|/T).',
        low=0.0, high=1e9, open_low=True, structural=True),
     _P('torque_noise_density', 'float', 0.0, 'N*m*sqrt(s)',
        'White disturbance torque per axis (x, y): its spectral density S.', low=0.0,
-       high=1e9, structural=True),
+       high=1e6, structural=True),
     _P('noise_seed', 'int', 0, '-',
        'Seed of the random errors: the same seed and input give the same output bit for bit '
        '(simulate(), the node, the replay); ensemble members draw streams of their own.',
@@ -229,9 +251,11 @@ GATE_PARAMETERS: tuple[ParamSpec, ...] = (
     _P('max_acceleration', 'float', 200.0, 'm/s^2',
        'An acceleration sample larger than this is rejected (rejected_acceleration).',
        low=0.0, high=1e7, open_low=True, structural=True),
-    _P('max_gap', 'float', 1.0, 's',
+    _P('max_gap', 'float', 0.0, 's',
        'A step between accepted velocity samples longer than this is a gap: bridged by the '
-       'interpolated motion, counted and warned about.', low=0.0, high=1e9, open_low=True,
+       'interpolated motion, counted and warned about. 0 = auto: 1.5 nominal intervals of the '
+       'input (input_rate, else estimated from the stamps), at least 1 s. A fix applies to the '
+       'first sample at or after its stamp if that is within this of it.', low=0.0, high=1e9,
        structural=True),
     _P('max_bridge', 'float', 600.0, 's',
        'A step forward longer than this is not integrated: the simulation restarts from its '
@@ -245,6 +269,10 @@ GATE_PARAMETERS: tuple[ParamSpec, ...] = (
        "The velocity stream's nominal rate, for missing_estimated: 0 = estimate it from the "
        'stamps (exact while a few consecutive samples arrive in every 64); > 0 = this rate, '
        'exact for any pattern of loss.', low=0.0, high=1e6, structural=True),
+    _P('max_implied_acceleration', 'float', 50.0, 'm/s^2',
+       'Successive velocity samples that imply a larger acceleration (a glitch, a quantised '
+       'speed) are counted as implausible_acceleration and warned about, still taken.',
+       low=0.0, high=1e7, open_low=True, structural=True),
 )
 
 

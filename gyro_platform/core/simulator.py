@@ -152,6 +152,8 @@ class Simulator:
             For non-finite input or a time that does not increase; the state is unchanged.
         KinematicsError
             When the reference trihedron is undefined (a pole; v = 0 for Darboux).
+        NonFiniteStateError
+            When the state became non-finite (the model broke down); nothing is committed.
 
         """
         try:
@@ -173,7 +175,7 @@ class Simulator:
             raise ValueError(_shape_message(t, velocity_enu, acceleration_enu, position)) \
                 from None
         if status:  # nothing was committed
-            raise kernel_error(status, float(self.memory[M_ERRVAL]),
+            raise kernel_error(status, float(self.memory[M_ERRVAL]), index=self.sample_count,
                                two_h=2 * self.system.angular_momentum, t=t,
                                velocity=velocity_enu, acceleration=acceleration_enu,
                                position=position)
@@ -266,7 +268,7 @@ def simulate(params: dict | None, t, velocity_enu, acceleration_enu=None,
 
     Raises
     ------
-    ValueError, KinematicsError, ParameterError
+    ValueError, KinematicsError, ParameterError, NonFiniteStateError
         As :meth:`Simulator.step`, for the first sample that fails.
 
     """
@@ -279,7 +281,7 @@ def simulate(params: dict | None, t, velocity_enu, acceleration_enu=None,
                             acc is not None, np.zeros((1, 2)) if pos is None else pos,
                             pos is not None, n, rows)
     if status:
-        raise kernel_error(status, float(sim.memory[M_ERRVAL]),
+        raise kernel_error(status, float(sim.memory[M_ERRVAL]), index=int(i),
                            two_h=2 * sim.system.angular_momentum, t=t[i], velocity=vel[i],
                            acceleration=None if acc is None else acc[i],
                            position=None if pos is None else pos[i])

@@ -12,7 +12,10 @@ time, with stamps as int nanoseconds:
 * a stamp back by at most ``reset_threshold``: rejected (late or out of order);
 * back by more than ``reset_threshold``, or forward by more than ``max_bridge``: accepted with
   ``reset=True`` (the simulation restarts);
-* a step forward longer than ``max_gap``: accepted with ``gap=True``;
+* a step forward longer than ``max_gap`` (0: auto, 1.5 nominal intervals, at least 1 s, none
+  while no nominal is known): accepted with ``gap=True``;
+* successive velocities implying more than ``max_implied_acceleration``: counted, taken;
+  |v_up| > 0.5 m/s: counted as vertical motion, taken;
 * a fix with status NO_FIX (-1): ignored (counted); not finite or beyond the latitude limit:
   rejected;
 * a velocity message whose orientation is unusable (an Odometry the decoder refused): after the
@@ -20,7 +23,10 @@ time, with stamps as int nanoseconds:
 
 Pairing: an acceleration pairs with the velocity of the same stamp.  Once any acceleration has
 been seen, a velocity is held until its acceleration arrives, or until a newer velocity
-arrives (released unpaired).  A fix attaches to the next velocity sample released after it.
+arrives (released unpaired).  A fix applies to the first velocity sample at or after its stamp,
+if that sample is within the gap threshold of it and has not gone on (the held one has not);
+every other fix is ``stale_fix`` (the latest one <= a sample's stamp wins).  A velocity refused
+for its values with a new stamp arrived: it is no hole in the stamps (``missing_estimated``).
 """
 from __future__ import annotations
 
@@ -35,8 +41,13 @@ ACCEL_BUFFER = 64
 COUNTER_KEYS = ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
                 'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'gaps', 'resets',
                 'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix',
-                'rejected_stamp', 'rejected_orientation')
+                'rejected_stamp', 'rejected_orientation', 'fixes', 'stale_fix',
+                'implausible_acceleration', 'vertical_motion')
 STEP_WINDOW = 64     # the recent velocity steps the coarse nominal comes from
+FIX_BUFFER = 16      # fixes waiting for their sample
+GAP_FACTOR, GAP_FLOOR_NS = 1.5, 1_000_000_000
+VERTICAL_SPEED_LIMIT = 0.5
+INF = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -45,10 +56,11 @@ class GateLimits:
 
     max_speed: float = 1000.0
     max_acceleration: float = 200.0
-    max_gap: float = 1.0
+    max_gap: float = 0.0
     reset_threshold: float = 1.0
     max_bridge: float = 600.0
     input_rate: float = 0.0
+    max_implied_acceleration: float = 50.0
 
 
 @dataclass
@@ -61,6 +73,7 @@ class Sample:
     position: tuple[float, float] | None = None
     reset: bool = False
     gap: bool = False
+    fix_ns: int | None = None
 
 
 def _norm(v) -> float:
@@ -76,13 +89,55 @@ class InputGate:
         self._last: int | None = None            # stamp of the last velocity let through
         self._pending: Sample | None = None      # velocity waiting for its acceleration
         self._accels: OrderedDict[int, tuple] = OrderedDict()
-        self._fix: tuple[float, float] | None = None
         self._pairing = False
         self._steps: list[int] = []              # every velocity step noted (ns)
         self._coarse = 0                         # the coarse nominal step (ns), 0: none yet
         self._segment: list[int] = []            # the steps of the current segment
         self._singles: list[int] = []            # its single steps (within ±50 % of coarse)
         self._missing_done = 0                   # missing samples of finished segments
+        self._fixes: OrderedDict[int, tuple] = OrderedDict()   # fixes waiting, by stamp
+        self._prev: int | None = None            # the velocity before the last one
+        self._last_v = (0.0, 0.0, 0.0)
+        self._rej_open = 0                       # refused velocities after the last one
+        self._rej_ns: int | None = None
+        self._seg_rej = 0
+        self.max_vertical_speed = 0.0
+
+    def gap_ns(self) -> int:
+        """Return the step (ns) beyond which a step is a gap (max_gap, or auto)."""
+        if self.limits.max_gap > 0:
+            return round(self.limits.max_gap * 1e9)
+        if self.limits.input_rate > 0:
+            nominal = float(max(1, round(1e9 / self.limits.input_rate)))
+        elif self._singles:
+            nominal = sum(self._singles) / len(self._singles)
+        elif self._coarse:
+            nominal = float(self._coarse)
+        else:
+            return INF
+        return max(GAP_FLOOR_NS, math.floor(GAP_FACTOR * nominal))
+
+    def _refused_velocity(self, ns: int) -> None:
+        if self._last is not None and ns > self._last and ns != self._rej_ns:
+            self._rej_open += 1
+            self._rej_ns = ns
+
+    def _stale(self) -> None:
+        self.counters['stale_fix'] += 1
+
+    def _take_fix(self, ns: int):
+        """Take the fix of the sample at ns: (position, its stamp) or (None, None)."""
+        old = [f for f in self._fixes if f <= ns]
+        if not old:
+            return None, None
+        best = max(old)
+        window = self.gap_ns()
+        position = self._fixes[best] if ns - best <= window else None
+        for f in old:
+            if position is None or f != best:
+                self._stale()
+            del self._fixes[f]
+        return position, best if position is not None else None
 
     def velocity(self, ns: int, v: Sequence[float]) -> list[Sample]:
         """Take a velocity message; return the samples now ready, in order."""
@@ -90,8 +145,10 @@ class InputGate:
             return self._reject('rejected_stamp')
         v = tuple(float(x) for x in v)
         if not all(math.isfinite(x) for x in v):
+            self._refused_velocity(ns)
             return self._reject('rejected_nonfinite')
         if _norm(v) > self.limits.max_speed:
+            self._refused_velocity(ns)
             return self._reject('rejected_speed')
         out: list[Sample] = []
         reset = gap = False
@@ -106,15 +163,28 @@ class InputGate:
                 reset = True
                 self.counters['resets'] += 1
                 self._fold()
+                self._rej_open, self._rej_ns = 0, None
                 self._accels.clear()
+                for _ in self._fixes:
+                    self._stale()
+                self._fixes.clear()
             else:
-                if step > round(self.limits.max_gap * 1e9):
+                if step > self.gap_ns():
                     gap = True
                     self.counters['gaps'] += 1
-                self._count_missing(step)
+                implied = math.sqrt((v[0] - self._last_v[0]) ** 2 + (v[1] - self._last_v[1]) ** 2
+                                    + (v[2] - self._last_v[2]) ** 2) / (step / 1e9)
+                if implied > self.limits.max_implied_acceleration:
+                    self.counters['implausible_acceleration'] += 1
+                self._count_missing(step, ns)
+        if abs(v[2]) > VERTICAL_SPEED_LIMIT:
+            self.counters['vertical_motion'] += 1
+        self.max_vertical_speed = max(self.max_vertical_speed, abs(v[2]))
         out += self._release_pending()
-        sample = Sample(ns, v, reset=reset, gap=gap)
-        self._last = ns
+        self._prev = None if reset else self._last
+        self._last, self._last_v = ns, v
+        position, fix_ns = self._take_fix(ns)
+        sample = Sample(ns, v, reset=reset, gap=gap, position=position, fix_ns=fix_ns)
         accel = self._accels.pop(ns, None)
         if accel is not None:
             sample.acceleration = accel
@@ -141,14 +211,19 @@ class InputGate:
         if not self._singles:
             return 0
         nominal = sum(self._singles) / len(self._singles)
-        return max(0, math.floor(sum(self._segment) / nominal + 0.5) - len(self._segment))
+        return max(0, math.floor(sum(self._segment) / nominal + 0.5) - len(self._segment)
+                   - self._seg_rej)
 
     def _fold(self) -> None:
         self._missing_done += self._segment_missing()
-        self._segment, self._singles = [], []
+        self._segment, self._singles, self._seg_rej = [], [], 0
 
-    def _count_missing(self, step: int) -> None:
+    def _count_missing(self, step: int, ns: int) -> None:
         """Note a step: the span in nominal intervals, less the steps (see the gate docstring)."""
+        if self._rej_ns == ns:                      # refused, then sent again good
+            self._rej_open -= 1
+        self._seg_rej += self._rej_open
+        self._rej_open, self._rej_ns = 0, None
         self._steps.append(step)
         self._segment.append(step)
         if self.limits.input_rate > 0:              # the nominal step is given
@@ -204,10 +279,11 @@ class InputGate:
         """Take a velocity message whose pose orientation is not a unit quaternion."""
         if ns < 0:
             return self._reject('rejected_stamp')
+        self._refused_velocity(ns)
         return self._reject('rejected_orientation')
 
     def fix(self, ns: int, latitude: float, longitude: float, status: int) -> list[Sample]:
-        """Take a position fix in degrees; it applies to the next velocity sample released."""
+        """Take a position fix in degrees; it applies to the first sample at or after its stamp."""
         if ns < 0:
             return self._reject('rejected_stamp')
         if status == -1:
@@ -215,7 +291,25 @@ class InputGate:
             return []
         if not (math.isfinite(longitude) and abs(latitude) <= LATITUDE_LIMIT_DEG):
             return self._reject('rejected_fix')
-        self._fix = (float(latitude), float(longitude))
+        self.counters['fixes'] += 1
+        position = (float(latitude), float(longitude))
+        if self._last is not None and ns <= self._last:
+            p = self._pending
+            if p is not None and (self._prev is None or ns > self._prev) \
+                    and p.ns - ns <= self.gap_ns():
+                if p.position is not None and p.fix_ns > ns:
+                    self._stale()                   # the held sample has a later fix
+                else:
+                    if p.position is not None and p.fix_ns < ns:
+                        self._stale()
+                    p.position, p.fix_ns = position, ns
+            else:
+                self._stale()                       # its sample has gone on
+            return []
+        if ns not in self._fixes and len(self._fixes) == FIX_BUFFER:
+            self._fixes.popitem(last=False)
+            self._stale()
+        self._fixes[ns] = position
         return []
 
     def flush(self) -> list[Sample]:
@@ -230,8 +324,6 @@ class InputGate:
         return [self._finish(sample)]
 
     def _finish(self, sample: Sample) -> Sample:
-        if self._fix is not None:
-            sample.position, self._fix = self._fix, None
         return sample
 
     def _reject(self, key: str) -> list[Sample]:

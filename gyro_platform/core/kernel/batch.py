@@ -57,7 +57,8 @@ def run_samples(cfg_vec, mem, t, vel, acc, has_acc, pos, has_pos, count, rows):
     Run the simulator over samples [0, count) into rows (count, OUT_SIZE).
 
     vel, acc (N, 3) ENU (acc is ignored unless has_acc), pos (N, 2) degrees (rows of NaN:
-    no fix; ignored unless has_pos).  Returns (status, index of the failing sample or count).
+    no fix; ignored unless has_pos).  Returns (status, index of the failing sample or count);
+    ERR_NONFINITE when the state became non-finite (the row is not written).
     """
     cfg = config_tuple(cfg_vec)
     out = np.empty(OUT_SIZE)

@@ -79,6 +79,7 @@ ERR_VELOCITY = 6          # velocity not 3 finite numbers
 ERR_ACCELERATION = 7      # acceleration not 3 finite numbers
 ERR_FIX = 8               # fix not finite or beyond the latitude limit (value: latitude, deg)
 ERR_STEPS = 9             # the interval needs more than MAX_INTERVAL_STEPS steps
+ERR_NONFINITE = 10        # the integrated state became non-finite (value: the sample time)
 
 LATITUDE_LIMIT = math.radians(LATITUDE_LIMIT_DEG)
 DARBOUX_MIN_SPEED = 1e-6       # m/s: below it the Darboux trihedron (x0 ∥ V) is undefined

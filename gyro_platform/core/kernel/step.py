@@ -29,7 +29,8 @@ from gyro_platform.core.kernel.kinematics import (
 from gyro_platform.core.kernel.layout import (
     C_A, C_DRIFT, C_ERROR, C_ERROR_RATE, C_ERRORS, C_FORM, C_GRAVITY, C_IDEAL, C_LAT0, C_LM,
     C_LM_K, C_LON0, C_MAX_STEP, C_RADIUS, C_TORQUE, C_TWO_H, ERR_ACCELERATION,
-    ERR_ANGULAR_MOMENTUM, ERR_FIX, ERR_ORDER, ERR_STEPS, ERR_TIME, ERR_VELOCITY, GYROCOMPASS,
+    ERR_ANGULAR_MOMENTUM, ERR_FIX, ERR_NONFINITE, ERR_ORDER, ERR_STEPS, ERR_TIME, ERR_VELOCITY,
+    GYROCOMPASS,
     IDEAL_DARBOUX, LATITUDE_LIMIT_DEG, M_ACCEL, M_COUNT, M_DRIFT_ANGLE, M_ERROR_TIME, M_ERRVAL,
     M_HAS_ACCEL,
     M_IMPULSE, M_KIN_VALID, M_LAT0, M_LON0, M_NOISE, M_SEEDED, M_STARTED, M_T, M_V, M_Y,
@@ -464,6 +465,10 @@ def step_sample(cfg, mem, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix, o
         i0, i1 = i0 + impulse[0], i1 + impulse[1]
         if err > norm_error:
             norm_error = err
+    for j in range(8):      # finite inputs, yet the model broke down: never a NaN output
+        if not math.isfinite(z[j]):
+            mem[M_ERRVAL] = t
+            return ERR_NONFINITE
     st, tail, hal, kin = end_sample(cfg, mem, count, ae, an, hc, t - t_prev, tail, anchor,
                                     kin, has_pos, lat_fix, lon_fix)
     if st != OK:
