@@ -253,6 +253,12 @@ def test_fix_applies_to_the_sample_of_its_stamp_wherever_it_arrives(arrival):
     np.testing.assert_array_equal(got[:, o.O_ORI:o.O_ORI + 4], expected.orientation)
     assert counters['stale_fix'] == int(late)
     assert counters['implausible_fix'] == int(not late)   # 10, 20 is far from 0, 0
+    if late:                    # said by the fix's stamp
+        gate = Gate(params, {})
+        gate.feed(np.array(kinds, dtype=np.int8), np.array(stamps), np.array(vals))
+        assert gate.last_notice.startswith(f'at t={stamps[arrival] / 1e9:.9f} s: fix applied '
+                                           'to no sample: the first velocity at or after its '
+                                           'stamp had gone on')
 
 
 def test_fix_after_its_velocity_applies_while_the_velocity_waits_for_its_acceleration():

@@ -188,11 +188,11 @@ class InputGate:
         accel = self._accels.pop(ns, None)
         if accel is not None:
             sample.acceleration = accel
-            out.append(self._finish(sample))
+            out.append(sample)
         elif self._pairing:
             self._pending = sample
         else:
-            out.append(self._finish(sample))
+            out.append(sample)
         return out
 
     @staticmethod
@@ -265,7 +265,7 @@ class InputGate:
         if self._pending is not None and self._pending.ns == ns:
             sample, self._pending = self._pending, None
             sample.acceleration = a
-            return [self._finish(sample)]
+            return [sample]
         if self._last is not None and ns <= self._last:
             self.counters['late_acceleration'] += 1
             return []
@@ -321,10 +321,7 @@ class InputGate:
             return []
         sample, self._pending = self._pending, None
         self.counters['unpaired'] += 1
-        return [self._finish(sample)]
-
-    def _finish(self, sample: Sample) -> Sample:
-        return sample
+        return [sample]
 
     def _reject(self, key: str) -> list[Sample]:
         self.counters[key] += 1
