@@ -27,7 +27,7 @@ $(STAMP): $(VENV)/.deps $(SOURCES)
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
 	@rm -rf build *.egg-info
 	@# Compile the numba kernels into the installed package's cache once (1-2 min), so the
-	@# node, the CLI and the tests start warm.  After the install: reinstalling invalidates it.
+	@# node, the CLI and the tests start warm (a changed source drops the whole cache: jit.py).
 	@# It shows a bar per kernel group (a line per group when not on a terminal).
 	@echo 'make: compiling the numba kernels (1-2 min after each install)'
 	cd /tmp && $(CURDIR)/$(PY) -m gyro_platform.warm

@@ -14,6 +14,9 @@ failures.
 """
 from __future__ import annotations
 
+import glob
+import hashlib
+import os
 import warnings
 
 try:
@@ -23,8 +26,53 @@ except ImportError as _exc:  # the plain-Python fallback
     _WHY = str(_exc)
 
 HAVE_NUMBA = numba is not None
+_PACKAGE = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+_FINGERPRINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '__pycache__',
+                            'kernel_sources.sha256')
+
+
+def sources_fingerprint(package: str = _PACKAGE) -> str:
+    """Return the SHA-256 of every ``.py`` file of the package (names and contents)."""
+    digest = hashlib.sha256()
+    for path in sorted(glob.glob(os.path.join(package, '**', '*.py'), recursive=True)):
+        digest.update(os.path.relpath(path, package).encode())
+        with open(path, 'rb') as f:
+            digest.update(f.read())
+    return digest.hexdigest()
+
+
+def purge_stale_cache(package: str = _PACKAGE, fingerprint_path: str = _FINGERPRINT) -> bool:
+    """
+    Drop numba's cached machine code if any source of the package changed since it was made.
+
+    numba keys a cache entry on its own file's stamp only: a kernel that inlines a changed
+    function of another file loads its old machine code (seen after an upgrade: NaN from
+    simulate()).  One fingerprint of all sources catches that.  Return whether it purged.
+    """
+    fingerprint = sources_fingerprint(package)
+    try:
+        with open(fingerprint_path) as f:
+            if f.read().strip() == fingerprint:
+                return False
+    except OSError:
+        pass
+    try:
+        for pattern in ('*.nbi', '*.nbc'):
+            for path in glob.glob(os.path.join(package, '**', '__pycache__', pattern),
+                                  recursive=True):
+                os.unlink(path)
+        os.makedirs(os.path.dirname(fingerprint_path), exist_ok=True)
+        tmp = f'{fingerprint_path}.{os.getpid()}'
+        with open(tmp, 'w') as f:
+            f.write(fingerprint + '\n')
+        os.replace(tmp, fingerprint_path)
+    except OSError:  # a read-only install: numba caches elsewhere, by its own rules
+        return False
+    return True
+
 
 if HAVE_NUMBA:
+    purge_stale_cache()
     _OPTIONS = {'cache': True, 'error_model': 'numpy', 'fastmath': {'contract'}}
     jit = numba.njit(**_OPTIONS)
     # Helpers that take arrays are inlined at the numba IR level: a call boundary costs the
