@@ -15,6 +15,7 @@ import sys
 from gyro_platform.bag.reader import BagReadError
 from gyro_platform.bag.writer import BagExistsError, BagWriteError
 from gyro_platform.commands import bag, budget, import_track, info, replay, report, sweep
+from gyro_platform.core.errors import NonFiniteStateError
 from gyro_platform.core.parameters import ParameterError
 
 COMMANDS = (info, bag, import_track, replay, report, sweep, budget)
@@ -41,10 +42,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (BagReadError, BagExistsError, BagWriteError, ParameterError) as err:
+    except (BagReadError, BagExistsError, BagWriteError, ParameterError,
+            NonFiniteStateError) as err:
         parser.exit(2, f'gyro-platform: error: {err}\n')
     except KeyboardInterrupt as err:
-        parser.exit(130, f'gyro-platform: {err or "interrupted"}\n')
+        parser.exit(130, f'gyro-platform: {str(err) or "interrupted"}\n')
     except BrokenPipeError:
         # the reader went away (``| head``): stop quietly, as a shell tool does, with the
         # status of SIGPIPE; stdout goes to /dev/null so the exit's flush does not raise again
