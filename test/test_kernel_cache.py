@@ -1,4 +1,4 @@
-"""numba's cache is dropped whole when any source of the package changes (jit.purge_stale_cache)."""
+"""numba's cache is dropped whole when any source of the package changes (jit.py)."""
 import os
 
 from gyro_platform.core.kernel.jit import purge_stale_cache, sources_fingerprint
