@@ -148,9 +148,9 @@ def test_report_counts_rejections_gaps_and_says_why_no_period(tmp_path):
     assert main(['replay', str(tmp_path / 'in'), '--params', str(params), '-o',
                  str(tmp_path / 'out'), '-q']) == 0
     r = report(tmp_path / 'out', tmp_path / 'plots')
-    # the 5.5 s hole after 10.5 s: the gate estimates 6 samples lost before it (from the
-    # stamps' steps: core/gate.py), now shown beside the accepted and the rejected
-    assert r.input_summary == ('299 accepted, 6 lost before the node, 2 rejected (nonfinite 1, '
+    # the 7 s step from 9 to 16 s holds 6 sample slots; the NaN at 10.5 s arrived (rejected,
+    # not lost), so the gate counts 5 lost before it, shown beside the accepted and rejected
+    assert r.input_summary == ('299 accepted, 5 lost before the node, 2 rejected (nonfinite 1, '
                                'duplicate 1), 1 gaps, 0 resets (from the replay)')
     assert r.period_fft_s is None and r.period_zero_crossings_s is None
     assert 'n/a (record 304 s is shorter than 1.5 Schuler periods, 7595 s)' in r.table()
