@@ -128,3 +128,75 @@ def test_every_subcommand_has_help(argv):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert 'usage: gyro-platform' in proc.stdout
+
+
+def _cli(*argv, timeout=120):
+    """Run the installed command in a process of its own: a hang is a timeout, not a stall."""
+    return subprocess.run([os.path.join(os.path.dirname(sys.executable), 'gyro-platform'),
+                           *map(str, argv)], capture_output=True, text=True, timeout=timeout)
+
+
+def test_what_is_not_a_regular_file_is_refused_unchanged(demo, tmp_path):
+    """A .mcap that is a symlink to /dev/zero, or a FIFO: one line, exit 2, nothing moved."""
+    mcap = demo / 'demo_0.mcap'
+    mcap.unlink()
+    os.symlink('/dev/zero', mcap)
+    before = sorted(os.listdir(demo))
+    commands = (('bag', 'repair', demo), ('info', demo), ('replay', demo, '-o', tmp_path / 'o'))
+    for argv in commands:
+        done = _cli(*argv)
+        assert done.returncode == 2 and done.stderr.count('\n') == 1, done.stderr
+        assert f'{mcap} is a device or socket, not a regular file: not a bag file' in \
+            done.stderr
+    assert sorted(os.listdir(demo)) == before and not (tmp_path / 'o').exists()
+    fifo = tmp_path / 'pipe.mcap'
+    os.mkfifo(fifo)                          # no writer: an open would block forever
+    for argv in (('bag', 'repair', fifo), ('info', fifo)):
+        done = _cli(*argv)
+        assert done.returncode == 2 and \
+            f'{fifo} is a named pipe (FIFO), not a regular file' in done.stderr
+
+
+def test_a_folder_of_two_copies_is_repaired_file_by_file(demo):
+    """Two copies of one truncated .mcap (and a hard link of it): each rebuilt, all listed."""
+    path, _ = truncate_like_a_kill(demo, 0.6)
+    copy = demo / 'demo_1.mcap'
+    copy.write_bytes(path.read_bytes())
+    os.link(path, demo / 'linked.mcap')
+    done = _cli('bag', 'repair', demo)
+    assert done.returncode == 0, done.stderr
+    recovered = [int(w) for line in done.stdout.splitlines() if 'recovered' in line
+                 for w in line.split()[1:2]]
+    assert len(recovered) == 3 and len(set(recovered)) == 1
+    info = BagReader(demo).info()
+    names = sorted(os.path.basename(f) for f in info.files)
+    assert names == ['demo_0.mcap', 'demo_1.mcap', 'linked.mcap']
+    assert info.message_count == 3 * recovered[0]
+
+
+def test_repair_keeps_the_marks_and_counts_what_it_lost(tmp_path):
+    """custom_data survives a rebuild (an incomplete mark stays); lost messages are counted."""
+    from gyro_platform.bag.writer import BagWriter, INCOMPLETE_KEY, REPAIRED_KEY
+    import yaml
+    bag = tmp_path / 'b'
+    w = BagWriter(bag, chunk_size=4096)
+    w.add_topic('/notes', 'std_msgs/msg/String')
+    from std_msgs.msg import String
+    for i in range(2000):
+        w.write('/notes', String(data=f'note {i}'), 1_000_000_000 + i)
+    w.custom_data[INCOMPLETE_KEY] = 'interrupted after 2000 of 9000 input messages'
+    w.close()
+    path = bag / 'b_0.mcap'
+    data = bytearray(path.read_bytes())
+    with open(path, 'rb') as f:       # zero the compressed body of the second chunk
+        chunk = list(make_reader(f).get_summary().chunk_indexes)[1]
+    start = chunk.chunk_start_offset + 9 + 8 * 3 + 4 + 4 + len('zstd') + 8   # the records
+    data[start:start + chunk.compressed_size] = bytes(chunk.compressed_size)
+    path.write_bytes(data)
+    assert main(['bag', 'repair', str(bag)]) == 0
+    reader = BagReader(bag)
+    custom = reader.custom_data()
+    assert custom[INCOMPLETE_KEY] == 'interrupted after 2000 of 9000 input messages'
+    kept = reader.info().topics['/notes'].count
+    assert 0 < kept < 2000
+    assert yaml.safe_load(custom[REPAIRED_KEY]) == {'/notes': [kept, 2000]}

@@ -77,12 +77,18 @@ def test_remapped_topics_and_missing_topic(foreign_bag, tmp_path, capsys):
     assert 'must differ' in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(['replay', str(foreign_bag), '-o', str(tmp_path / 'o2'),
-              '--velocity-topic', '/base/acceleration', '--acceleration-topic', '/base/v'])
+              '--velocity-topic', '/base/acceleration', '--acceleration-topic',
+              '/base/velocity'])
     assert 'expected geometry_msgs/msg/TwistStamped' in capsys.readouterr().err
-    # acceleration remapped away: velocity only, the simulator differentiates
-    assert main(['replay', str(foreign_bag), '-o', str(tmp_path / 'o3'), '-q',
-                 '--acceleration-topic', '/none']) == 0
-    assert BagReader(tmp_path / 'o3').info().topics['/platform/tilt'].count == N
+    # an acceleration topic named that the bag does not hold: an error naming those it does
+    with pytest.raises(SystemExit) as exit_info:
+        main(['replay', str(foreign_bag), '-o', str(tmp_path / 'o3'), '-q',
+              '--acceleration-topic', '/none'])
+    assert exit_info.value.code == 2
+    assert capsys.readouterr().err.endswith(
+        "no acceleration topic '/none' (topics: /base/acceleration, /base/velocity); use "
+        '--acceleration-topic\n')
+    assert not (tmp_path / 'o3').exists()
 
 
 def test_existing_output_and_truncated_input(foreign_bag, tmp_path, capsys):

@@ -10,12 +10,13 @@ import csv
 import math
 import os
 import re
+import signal
 import subprocess
 
 from conftest import VENV_BIN
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.cli import main
-from gyro_platform.track_import import parse_time, read_track
+from gyro_platform.track_import import ImportInterrupted, parse_time, read_track, write_track
 import pytest
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
@@ -236,7 +237,7 @@ def test_times():
     ('', [], 'is empty'),
     ('time,latitude,longitude,ground_speed\n0,1,2,3\n', [],
      'missing column track (header: time, latitude, longitude, ground_speed)'),
-    ('time,lat,longitude,velocity_east,velocity_north\n0,1,2,3,4\n', [],
+    ('time,breite,longitude,velocity_east,velocity_north\n0,1,2,3,4\n', [],
      'missing column latitude'),
     ('time,latitude,longitude\n0,1,2\n', [], 'no velocity columns'),
     ('time,latitude,longitude,ground_speed,track\n', [], 'a header but no rows'),
@@ -298,3 +299,273 @@ def test_the_readme_commands(tmp_path, capsys):
     assert '/base/velocity: 262 samples; /base/fix: 262 fixes' in outputs[0]
     assert '262 platform states' in outputs[1]
     assert re.search(r'^samples +262$', outputs[2], re.M)
+
+
+# ---------------------------------------------------------------- real exports (issue 16)
+def _two_aircraft(path, ids=True):
+    """
+    Write an OpenSky-like table of two aircraft 1 Hz, time-sorted, ties in an unlucky order.
+
+    A (3c6444) flies east at 200 m/s from 50 N 8 E, B (4b1805) north at 150 m/s from 45 N
+    2 E; at each second A's row comes first, except every fifth second.  Return (rows of A,
+    rows of B) as (line number, t, lat, lon).
+    """
+    header = ['time', 'icao24', 'lat', 'lon', 'velocity', 'heading', 'vertrate', 'callsign',
+              'onground', 'baroaltitude', 'geoaltitude']
+    if not ids:
+        header.remove('icao24')
+    lines, rows = [header], {'3c6444': [], '4b1805': []}
+    t0 = 1_714_543_920
+    for t in range(30):
+        a = ('3c6444', 50.0, 8.0 + 200.0 * t / (R * math.cos(math.radians(50.0))) * 180 /
+             math.pi, 200.0, 90.0, 2.5, 3000 + 2.5 * t)
+        b = ('4b1805', 45.0 + 150.0 * t / R * 180 / math.pi, 2.0, 150.0, 0.0, 0.0, 9000.0)
+        for who, lat, lon, speed, track, vrate, alt in ((b, a) if t % 5 == 0 else (a, b)):
+            cells = [t0 + t, who, f'{lat:.6f}', f'{lon:.6f}', speed, track, vrate, 'X',
+                     'False', alt, alt + 50]
+            if not ids:
+                del cells[1]
+            lines.append(cells)
+            rows[who].append((len(lines), t, float(f'{lat:.6f}'), float(f'{lon:.6f}')))
+    with open(path, 'w', newline='') as f:
+        csv.writer(f).writerows(lines)
+    return rows
+
+
+def test_two_tracks_are_refused_selected_or_split(tmp_path, capsys):
+    table = tmp_path / 'states.csv'
+    rows = _two_aircraft(table)
+    assert main(['import', str(table), '-o', str(tmp_path / 'one')]) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1
+    assert ('2 tracks in column icao24 (4b1805 (30 rows), 3c6444 (30 rows)): choose one with '
+            '--track ID or import each with --split') in err
+    assert not (tmp_path / 'one').exists()
+    # one chosen: only its rows, its exact positions, stamps and OpenSky velocity in m/s
+    assert main(['import', str(table), '-o', str(tmp_path / 'b'), '--track', '4b1805']) == 0
+    out = capsys.readouterr().out
+    assert 'track icao24 = 4b1805 (30 rows of other tracks or without an id not read)' in out
+    assert "note: speeds read as m/s (OpenSky's velocity is in m/s; --speed-unit sets it)" in out
+    assert 'vertical motion dropped' not in out    # B: a constant altitude, no climb rate
+    fixes = [m for topic, _, _, m in BagReader(tmp_path / 'b').messages()
+             if topic == '/base/fix']
+    assert [(f.latitude, f.longitude) for f in fixes] == [(r[2], r[3]) for r in rows['4b1805']]
+    vel = [m for topic, _, _, m in BagReader(tmp_path / 'b').messages()
+           if topic == '/base/velocity']
+    assert all(abs(v.twist.linear.x) < 1e-12 and v.twist.linear.y == 150.0 for v in vel)
+    assert main(['import', str(table), '-o', str(tmp_path / 'x'), '--track', 'nope']) == 2
+    assert "no row with icao24 'nope' (ids: 4b1805, 3c6444)" in capsys.readouterr().err
+    # split: one bag each, the vertical motion of A reported
+    assert main(['import', str(table), '-o', str(tmp_path / 'all'), '--split']) == 0
+    out = capsys.readouterr().out
+    assert sorted(os.listdir(tmp_path)) == ['all_3c6444', 'all_4b1805', 'b', 'states.csv']
+    assert 'vertrate up to 2.5' in out and 'baroaltitude 3000 .. 3072.5' in out
+    for who in rows:
+        info = BagReader(tmp_path / f'all_{who}').info()
+        assert info.topics['/base/fix'].count == info.topics['/base/velocity'].count == 30
+
+
+def test_two_tracks_without_ids_jump_by_row(tmp_path, capsys):
+    """
+    Without an id column the jumps between the aircraft are reported by row.
+
+    At each second the first row wins (the other is a repeated time), so the kept rows switch
+    aircraft where the ties are unlucky: each switch is a position jump and an implausible
+    acceleration, reported by row, or left out on request.
+    """
+    table = tmp_path / 'states.csv'
+    rows = _two_aircraft(table, ids=False)
+    switches = [1, 5, 6, 10, 11, 15, 16, 20, 21, 25, 26]      # t where the first row changes
+    assert main(['import', str(table), '-o', str(tmp_path / 'kept'),
+                 '--max-warnings', '1000']) == 0
+    captured = capsys.readouterr()
+    jumps = re.findall(r'row (\d+): kept \(position jump\): ([\d.]+) km in 1.000 s',
+                       captured.err)
+    assert [int(r) for r, _ in jumps] == [2 + 2 * t for t in switches]
+    assert all(600 < float(km) < 800 for _, km in jumps)
+    accel = re.findall(r'row (\d+): kept \(implausible acceleration\): 250.000 m/s in '
+                       r'1.000 s', captured.err)
+    assert [int(r) for r in accel] == [2 + 2 * t for t in switches]
+    assert 'implausible, kept: 11 position jump, 11 implausible acceleration' in captured.out
+    assert 'left out: 30 repeated time' in captured.out
+    assert main(['import', str(table), '-o', str(tmp_path / 'rejected'), '--reject-implausible',
+                 '--max-warnings', '0']) == 0
+    out = capsys.readouterr().out
+    # B's row comes first at t = 0: B stays, A's rows jump from it and are left out
+    assert 'rows: 60 read, 6 written, 54 left out' in out
+    assert 'left out: 30 repeated time, 24 position jump, 12 implausible acceleration' in out
+    fixes = [(m.latitude, m.longitude) for topic, _, _, m in
+             BagReader(tmp_path / 'rejected').messages() if topic == '/base/fix']
+    assert fixes == [(lat, lon) for _, t, lat, lon in rows['4b1805'] if t % 5 == 0]
+
+
+def _ship(path, header, sep, unit_per_ms, step=10, n=30, extra=None):
+    """Write a ship at 6 m/s on course 030 from 55 N 10 E, a row each ``step`` s."""
+    lines = [sep.join(header)]
+    lat, lon, psi = math.radians(55.0), math.radians(10.0), math.radians(30.0)
+    for k in range(n):
+        t = datetime_text(k * step)
+        cells = {'t': t, 'lat': f'{math.degrees(lat):.6f}', 'lon': f'{math.degrees(lon):.6f}',
+                 'sog': f'{6.0 * unit_per_ms:.4f}', 'cog': '30.0', 'id': '219000001'}
+        lines.append(sep.join(cells[c] if c in cells else (extra or {}).get(c, '')
+                              for c in _SHIP_KEYS[tuple(header)]))
+        lat += 6.0 * step * math.cos(psi) / R
+        lon += 6.0 * step * math.sin(psi) / (R * math.cos(lat))
+    path.write_text('\n'.join(lines) + '\n')
+
+
+def datetime_text(seconds):
+    return f'2024-05-01T00:{seconds // 60:02d}:{seconds % 60:02d}Z'
+
+
+AIS = ['Timestamp', 'Lat', 'Lon', 'SOG', 'COG', 'MMSI']
+GNSS = ['utc', 'lat', 'lon', 'alt', 'speed_over_ground', 'course_over_ground']
+PLAIN = ['time', 'latitude', 'longitude', 'speed', 'course']
+_SHIP_KEYS = {tuple(AIS): ['t', 'lat', 'lon', 'sog', 'cog', 'id'],
+              tuple(GNSS): ['t', 'lat', 'lon', 'alt', 'sog', 'cog'],
+              tuple(PLAIN): ['t', 'lat', 'lon', 'sog', 'cog']}
+
+
+@pytest.mark.parametrize('header, sep, note', [
+    (AIS, ';', 'speeds read as kn (AIS and NMEA give SOG in knots; --speed-unit sets it)'),
+    (GNSS, ',', 'speeds read as kn (NMEA gives the speed over ground in knots; --speed-unit '
+                'sets it)'),
+])
+def test_ais_and_gnss_headers_need_no_flags(tmp_path, capsys, header, sep, note):
+    table = tmp_path / 'ship.csv'
+    _ship(table, header, sep, 1 / KN, extra={'alt': '12.5'})
+    assert main(['import', str(table), '-o', str(tmp_path / 'bag')]) == 0
+    out = capsys.readouterr().out
+    assert 'velocity from ground_speed [kn] and track [deg from north]' in out
+    assert f'note: {note}' in out and 'fit in' not in out      # no unit hint: they fit
+    custom = BagReader(tmp_path / 'bag').custom_data()
+    assert custom['gyro_platform.defaults'] == note           # said, and kept for report
+    vel = [m for topic, _, _, m in BagReader(tmp_path / 'bag').messages()
+           if topic == '/base/velocity']
+    s = float(f'{6.0 / KN:.4f}') * 1852 / 3600
+    assert len(vel) == 30
+    for v in vel:       # the import's formula: s sin(track), s cos(track), exactly
+        assert (v.twist.linear.x, v.twist.linear.y) == (s * math.sin(math.radians(30.0)),
+                                                        s * math.cos(math.radians(30.0)))
+
+
+def test_knots_read_as_metres_per_second_are_hinted(tmp_path, capsys):
+    table = tmp_path / 'ship.csv'
+    _ship(table, PLAIN, ',', 1 / KN)               # a 'speed' column, in knots
+    assert main(['import', str(table), '-o', str(tmp_path / 'ms')]) == 0
+    out = capsys.readouterr().out
+    assert 'note: speeds read as m/s (the default; --speed-unit sets it)' in out
+    hint = re.search(r'note: the speeds read as m/s are ([\d.]+) times what the positions '
+                     r'imply; they fit in kn: --speed-unit kn\?', out)
+    assert hint and abs(float(hint.group(1)) - 1 / KN) < 0.01
+    assert 'fit in kn' in BagReader(tmp_path / 'ms').custom_data()['gyro_platform.defaults']
+    assert main(['import', str(table), '-o', str(tmp_path / 'kn'), '--speed-unit', 'kn']) == 0
+    out = capsys.readouterr().out
+    assert 'fit in' not in out and 'note:' not in out       # given: nothing assumed
+    # metres per second read as m/s: no hint either
+    _ship(table, PLAIN, ',', 1.0)
+    assert main(['import', str(table), '-o', str(tmp_path / 'ok')]) == 0
+    assert 'fit in' not in capsys.readouterr().out
+
+
+def test_millisecond_times_are_hinted_and_read(tmp_path, capsys):
+    table = tmp_path / 'ms.csv'
+    table.write_text('time,lat,lon,velocity,heading\n1714543920123,50.0,8.0,200,90\n'
+                     '1714543921123,50.0,8.0028,200,90\n')
+    assert main(['import', str(table), '-o', str(tmp_path / 'bag')]) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and ("row 2: '1714543920123' s is outside 1970-01-01 .. "
+                                     '2038-01-19 (ROS stamps); as ms since the epoch it is '
+                                     '2024-05-01T06:12:00.123Z: use --time-unit ms') in err
+    assert not (tmp_path / 'bag').exists()
+    assert main(['import', str(table), '-o', str(tmp_path / 'bag'), '--time-unit', 'ms']) == 0
+    stamps = [log for _, _, log, _ in BagReader(tmp_path / 'bag').raw_messages()]
+    assert stamps == [START_NS + 123_000_000] * 2 + [START_NS + 1_123_000_000] * 2
+    assert parse_time('1714543920123456', 'us') == START_NS + 123_456_000
+
+
+# ---------------------------------------------------------------- hostile tables (issue 17)
+def test_what_is_not_a_regular_file_is_refused(tmp_path):
+    fifo = tmp_path / 'fifo.csv'
+    os.mkfifo(fifo)                              # no writer: opening it would block forever
+    os.symlink('/dev/zero', tmp_path / 'zero.csv')
+    for path, line in ((fifo, f'{fifo} is a named pipe (FIFO), not a regular file: expected a '
+                              'CSV table'),
+                       ('/dev/zero', '/dev/zero is a device, not a regular file: expected a CSV '
+                                     'table'),
+                       (tmp_path / 'zero.csv', f"{tmp_path / 'zero.csv'} is a device, not a "
+                                               'regular file: expected a CSV table'),
+                       (tmp_path, f'{tmp_path} is a folder, not a CSV file')):
+        done = subprocess.run([os.path.join(VENV_BIN, 'gyro-platform'), 'import', str(path),
+                               '-o', str(tmp_path / 'bag')],
+                              capture_output=True, text=True, timeout=120)
+        assert (done.returncode, done.stderr) == (2, f'gyro-platform: error: {line}\n')
+        assert not (tmp_path / 'bag').exists()
+
+
+def test_numbers_beyond_float_range_are_bad_rows(tmp_path):
+    """Each such cell is a bad row with its number; 40 of them parse in bounded time."""
+    lines = ['time,latitude,longitude,ground_speed,track', '1714543920,50,8,100,90']
+    for k in range(20):
+        lines.append('1e1000000,50,8,100,90' if k % 2 else '1e999990,50,8,100,90')
+        lines.append(f'{1714543921 + k},50,8,1e999990,90')
+    lines.append(f'{1714543990},-1e1000000,8,100,90')
+    table = tmp_path / 'huge.csv'
+    table.write_text('\n'.join(lines) + '\n')
+    done = subprocess.run([os.path.join(VENV_BIN, 'gyro-platform'), 'import', str(table), '-o',
+                           str(tmp_path / 'bag'), '--max-warnings', '100'],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert 'Traceback' not in done.stderr
+    bad_time = re.findall(r'row (\d+): left out \(bad time\): not a finite number of s',
+                          done.stderr)
+    assert [int(r) for r in bad_time] == list(range(3, 43, 2))
+    bad_value = re.findall(r'row (\d+): left out \(bad value\): (\w+) ', done.stderr)
+    assert bad_value == [(str(r), 'ground_speed') for r in range(4, 43, 2)] + \
+        [('43', 'latitude')]
+    assert 'rows: 42 read, 1 written, 41 left out' in done.stdout
+
+
+class _InterruptAt(list):
+    """Samples that send this process SIGINT when sample ``at`` is taken (deterministic)."""
+
+    def __init__(self, samples, at):
+        super().__init__(samples)
+        self.at = at
+
+    def __iter__(self):
+        for k, s in enumerate(super().__iter__()):
+            if k == self.at:
+                os.kill(os.getpid(), signal.SIGINT)
+            yield s
+
+
+def test_an_interrupted_import_leaves_a_bag_marked_incomplete(tmp_path, capsys):
+    table = tmp_path / 'flight.csv'
+    write_adsb_csv(table)
+    samples, summary = read_track(table, 'kn', {'time': 'timestamp', 'latitude': 'lat',
+                                                'longitude': 'lon',
+                                                'ground_speed': 'groundspeed'})
+    out = tmp_path / 'bag'
+    with pytest.raises(ImportInterrupted) as stopped:
+        write_track(_InterruptAt(samples, 100), out)
+    partial = f'{out}.incomplete'
+    assert str(stopped.value) == (f'interrupted: 100 of {len(samples)} samples written; the '
+                                  f'partial bag is {partial} (marked incomplete)')
+    assert not out.exists() and not os.path.exists(f'{out}.partial')
+    reader = BagReader(partial)
+    assert reader.custom_data()['gyro_platform.incomplete'] == \
+        f'import interrupted after 100 of {len(samples)} samples'
+    assert reader.info().topics['/base/velocity'].count == 100     # a finished MCAP
+    # every reader refuses or flags it
+    assert main(['info', partial]) == 0
+    assert 'INCOMPLETE BAG: import interrupted after 100' in capsys.readouterr().out
+    params = os.path.join(ROOT, 'config', 'schuler_pendulum.yaml')
+    with pytest.raises(SystemExit) as exit_info:
+        main(['budget', '--params', params, '--bag', partial, '-o', str(tmp_path / 'b')])
+    assert exit_info.value.code == 2
+    assert 'is marked incomplete (import interrupted after 100' in capsys.readouterr().err
+    assert main(['sweep', '--bag', partial, '--monte-carlo', '2', '-o', str(tmp_path / 's')]) \
+        == 2
+    assert 'is marked incomplete' in capsys.readouterr().err
+    assert not (tmp_path / 'b').exists()

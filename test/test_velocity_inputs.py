@@ -220,9 +220,9 @@ def test_a_robots_odometry_bag_replays_with_one_command(tmp_path, motion, twist_
                  '--velocity-topic', '/odom']) == 0
     assert f'{N} input samples -> {N} platform states' in capsys.readouterr().out
     info = BagReader(out).info()
-    # the robot's /tf is copied, and the platform's transforms join it there
+    # the robot's /tf is copied apart, as /input/tf; /tf holds the platform's transforms
     assert {k: v.count for k, v in info.topics.items()} == {
-        '/odom': N, '/tf': 2 * N, '/joint_states': N, '/platform/orientation': N,
+        '/odom': N, '/tf': N, '/input/tf': N, '/joint_states': N, '/platform/orientation': N,
         '/platform/error': N, '/platform/tilt': N, '/platform/imu': N}
     assert info.topics['/odom'].type == 'nav_msgs/msg/Odometry'
     stored = yaml.safe_load(BagReader(out).custom_data()[PARAMETERS_KEY])

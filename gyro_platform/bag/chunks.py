@@ -216,15 +216,16 @@ def _note(idx_chan, idx_log, idx_off, m, channel, log_time, offset):
 @jit
 def build_chunk(buf, off, length, ev_rec, ev_chan, ev_log, n_events, chan_out, st_event,
                 st_ns, st_out, n_states, out_channels, frame, child, cov, out, idx_chan,
-                idx_log, idx_off):
+                idx_log, idx_off, log_offset):
     """
     Build the output chunk's records in ``out``; return (bytes, message count).
 
     Event i (input record ev_rec[i]) is copied when chan_out[ev_chan[i]] >= 0 (its channel
     in the output); then come the messages of the states with st_event == i on
     out_channels[which] (-1: not written; which as :func:`put_platform`, with its frame,
-    child and cov), log time = the stamp; states with st_event == n_events come last.  idx_*
-    get each message's channel, log time and offset.
+    child and cov), log time = the stamp + ``log_offset`` (0 unless the input logs on another
+    clock than its stamps); states with st_event == n_events come last.  idx_* get each
+    message's channel, log time and offset.
     """
     tmp8 = np.empty(8, dtype=np.uint8)
     tmpf = tmp8.view(np.float64)
@@ -250,8 +251,8 @@ def build_chunk(buf, off, length, ev_rec, ev_chan, ev_log, n_events, chan_out, s
                 cid = out_channels[which]
                 if cid < 0:
                     continue
-                m = _note(idx_chan, idx_log, idx_off, m, cid, ns, o)
-                start = put_message_head(out, o, cid, ns, 0)
+                m = _note(idx_chan, idx_log, idx_off, m, cid, ns + log_offset, o)
+                start = put_message_head(out, o, cid, ns + log_offset, 0)
                 end = put_platform(out, start, ns, frame, child, cov, st_out[k], which, values,
                                    tmp8, tmpf)
                 put_u64(out, o + 1, 22 + end - start)

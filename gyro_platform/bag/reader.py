@@ -9,6 +9,7 @@ hash).  Every problem with the input is a :class:`BagReadError` whose ``str`` is
 from __future__ import annotations
 
 import os
+import stat
 import struct
 from typing import Iterable, Iterator, NamedTuple
 
@@ -54,7 +55,8 @@ def resolve_files(path: str) -> list[str]:
     path = os.fspath(path)
     if not os.path.exists(path):
         raise BagReadError(f'no such bag: {path}')
-    if os.path.isfile(path):
+    if not os.path.isdir(path):
+        regular_file(path)
         return [path]
     meta = os.path.join(path, 'metadata.yaml')
     if os.path.isfile(meta):
@@ -69,9 +71,11 @@ def resolve_files(path: str) -> list[str]:
                 from None
         if storage != 'mcap':
             raise BagReadError(f"{path}: storage '{storage}' is not supported, only mcap")
-        missing = [f for f in files if not os.path.isfile(f)]
+        missing = [f for f in files if not os.path.exists(f)]
         if missing:
             raise BagReadError(f'{path}: metadata.yaml lists a missing file {missing[0]}')
+        for file in files:
+            regular_file(file)
         return files
     files = sorted(os.path.join(path, f) for f in os.listdir(path) if f.endswith('.mcap'))
     if not files:
@@ -79,8 +83,25 @@ def resolve_files(path: str) -> list[str]:
     return files
 
 
+def regular_file(file: str) -> None:
+    """
+    Raise :class:`BagReadError` unless ``file`` is a regular file (after symlinks).
+
+    Checked before a file is opened: a FIFO without a writer blocks the open, a device such
+    as ``/dev/zero`` never ends.
+    """
+    try:
+        mode = os.stat(file).st_mode
+    except OSError as err:
+        raise BagReadError(f'{file}: cannot read: {err.strerror or err}') from None
+    if not stat.S_ISREG(mode):
+        kind = 'a named pipe (FIFO)' if stat.S_ISFIFO(mode) else 'a device or socket'
+        raise BagReadError(f'{file} is {kind}, not a regular file: not a bag file')
+
+
 def check_complete(file: str) -> None:
     """Raise :class:`BagReadError` unless ``file`` starts and ends like a finished MCAP."""
+    regular_file(file)
     try:
         size = os.path.getsize(file)
         with open(file, 'rb') as f:
@@ -273,4 +294,4 @@ def read_messages(path: str, topics: Iterable[str] | None = None):
 
 
 __all__ = ['BagInfo', 'BagReadError', 'BagReader', 'TopicInfo', 'check_complete',
-           'read_messages', 'resolve_files']
+           'read_messages', 'regular_file', 'resolve_files']

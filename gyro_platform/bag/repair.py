@@ -22,8 +22,9 @@ from gyro_platform.bag.data_section import (DataSection, message_fields, OP_CHAN
                                             OP_MESSAGE, OP_METADATA, OP_SCHEMA, parse_channel,
                                             parse_metadata, parse_schema)
 from gyro_platform.bag.errors import BagReadError
-from gyro_platform.bag.reader import check_complete, read_summary, resolve_files
-from gyro_platform.bag.writer import bag_metadata, CHUNK_SIZE, write_metadata_yaml
+from gyro_platform.bag.reader import check_complete, read_summary, regular_file, resolve_files
+from gyro_platform.bag.writer import (bag_metadata, CHUNK_SIZE, free_name, REPAIRED_KEY,
+                                      write_metadata_yaml)
 from mcap.writer import CompressionType, Writer as McapWriter
 import yaml
 
@@ -45,15 +46,7 @@ class FileRepair:
     start_ns: int = 0
     end_ns: int = 0
     topics: dict = field(default_factory=dict)   # name -> [type, count, qos list, hash]
-
-
-def _free_name(path: str) -> str:
-    if not os.path.lexists(path):
-        return path
-    n = 1
-    while os.path.lexists(f'{path}.{n}'):
-        n += 1
-    return f'{path}.{n}'
+    held: dict = field(default_factory=dict)     # name -> messages the damaged summary counts
 
 
 def _parse_qos(text: str) -> list:
@@ -191,18 +184,45 @@ def repair_file(path: str) -> FileRepair:
         suffix = '.corrupt'
     except BagReadError:
         suffix = '.truncated'
-    tmp = _free_name(path + '.repairing')
+    result.held = _summary_counts(path)
+    tmp = free_name(path + '.repairing')
     try:
         _salvage(path, tmp, result)
     except BaseException:
         if os.path.exists(tmp):   # our own half-written output, not user data
             os.remove(tmp)
         raise
-    kept = _free_name(path + suffix)
+    kept = free_name(path + suffix)
     os.rename(path, kept)
     os.rename(tmp, path)
     result.kept_as, result.repaired = kept, True
     return result
+
+
+def _summary_counts(path: str) -> dict:
+    """Messages per topic a damaged file's summary counts (what it held); {} if unreadable."""
+    try:
+        summary = read_summary(path)
+    except BagReadError:
+        return {}
+    if not summary or summary['statistics'] is None:
+        return {}
+    held: dict[str, int] = {}
+    for cid, n in summary['statistics'].channel_message_counts.items():
+        channel = summary['channels'].get(cid)
+        if channel is not None:
+            held[channel.topic] = held.get(channel.topic, 0) + n
+    return held
+
+
+def _old_custom_data(bag_dir: str) -> dict:
+    """Return the custom_data of the metadata.yaml being replaced (marks, parameters), or {}."""
+    try:
+        with open(os.path.join(bag_dir, 'metadata.yaml'), encoding='utf-8') as f:
+            data = yaml.safe_load(f)['rosbag2_bagfile_information'].get('custom_data')
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return {}
+    return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
 
 
 def metadata_problem(bag_dir: str, files: list[str]) -> str | None:
@@ -219,12 +239,27 @@ def metadata_problem(bag_dir: str, files: list[str]) -> str | None:
 
 
 def mcap_files(path: str) -> list[str]:
-    """``[path]`` for a file; a folder's ``.mcap`` files in split order (BagReadError: none)."""
-    if os.path.isfile(path):
-        return [path]
-    files = sorted(os.path.join(path, f) for f in os.listdir(path) if f.endswith('.mcap'))
-    if not files:
-        raise BagReadError(f'{path}: no .mcap file to repair')
+    """
+    ``[path]`` for a file; a folder's ``.mcap`` files in split order.
+
+    Raises
+    ------
+    BagReadError
+        None there, or one that is not a regular file (a FIFO blocks a read, a device such
+        as ``/dev/zero`` never ends: refused before any is opened).
+
+    """
+    if os.path.isdir(path):
+        files = sorted(os.path.join(path, f) for f in os.listdir(path) if f.endswith('.mcap'))
+        if not files:
+            raise BagReadError(f'{path}: no .mcap file to repair')
+    else:
+        files = [path]
+    for file in files:
+        try:
+            regular_file(file)
+        except BagReadError as err:
+            raise BagReadError(f'{err}; nothing to repair (nothing was changed)') from None
     return sorted(files, key=_split_index)
 
 
@@ -244,24 +279,34 @@ def repair_bag(path: str) -> list[FileRepair]:
     path = os.fspath(path)
     if not os.path.exists(path):
         raise BagReadError(f'no such bag: {path}')
-    bag_dir = None if os.path.isfile(path) else path
+    bag_dir = path if os.path.isdir(path) else None
     files = mcap_files(path)
     results = [repair_file(f) for f in files]
     if bag_dir is not None and (any(r.repaired for r in results)
                                 or metadata_problem(bag_dir, files) is not None):
         meta = os.path.join(bag_dir, 'metadata.yaml')
+        custom = _old_custom_data(bag_dir)      # an incomplete mark stays a mark
         if os.path.exists(meta):
-            os.rename(meta, _free_name(meta + '.orig'))
+            os.rename(meta, free_name(meta + '.orig'))
         merged: dict[str, list] = {}
+        lost: dict[str, list] = {}
         for r in results:
             for name, (msg_type, count, qos, thash) in r.topics.items():
                 entry = merged.setdefault(name, [msg_type, 0, qos, thash])
                 entry[1] += count
+            for name, n in (r.held if r.repaired else {}).items():
+                kept = r.topics.get(name, [None, 0])[1]
+                if n > kept:
+                    entry = lost.setdefault(name, [0, 0])
+                    entry[0] += kept
+                    entry[1] += n
+        if lost:
+            custom[REPAIRED_KEY] = yaml.safe_dump(lost, sort_keys=True)
         info = bag_metadata(
             [{'path': os.path.basename(r.path), 'start_ns': r.start_ns, 'end_ns': r.end_ns,
               'message_count': r.messages} for r in results],
             [{'name': n, 'type': v[0], 'qos': v[2], 'type_hash': v[3], 'message_count': v[1]}
-             for n, v in merged.items()])
+             for n, v in merged.items()], custom)
         write_metadata_yaml(bag_dir, info)
     return results
 

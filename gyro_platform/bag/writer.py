@@ -43,14 +43,20 @@ import yaml
 import zstandard
 
 __all__ = ['BagExistsError', 'BagFile', 'BagWriteError', 'BagWriter', 'ChunkWriter',
-           'INCOMPLETE_KEY', 'PARAMETERS_KEY', 'bag_metadata', 'SchemaError',
-           'write_metadata_yaml']
+           'DEFAULTS_KEY', 'INCOMPLETE_KEY', 'PARAMETERS_KEY', 'REPAIRED_KEY', 'bag_metadata',
+           'free_name', 'SchemaError', 'write_metadata_yaml']
 
 ROSBAG2_VERSION = 9
 # custom_data keys of gyro_platform's bags: the node's parameter values (YAML), and why a bag
 # is incomplete (an interrupted replay)
 PARAMETERS_KEY = 'gyro_platform.parameters'
 INCOMPLETE_KEY = 'gyro_platform.incomplete'
+# custom_data key of the defaults that changed the physics because data were missing (and
+# hints on the input), one per line: said once on the console, kept here for ``report``
+DEFAULTS_KEY = 'gyro_platform.defaults'
+# custom_data key ``bag repair`` writes: topic -> [messages kept, messages the damaged file's
+# summary counted] (YAML), for the topics that lost messages; a replay counts them as lost
+REPAIRED_KEY = 'gyro_platform.repaired'
 CHUNK_SIZE = 64 * 1024
 ZSTD_LEVEL = 3           # zstandard.compress's default, what mcap.Writer uses
 _CHUNK_HEAD = struct.Struct('<BQQQQI')   # opcode, length, start, end, uncompressed size, crc
@@ -104,6 +110,15 @@ def bag_metadata(files: list[dict], topics: list[dict], custom_data: dict | None
         'custom_data': dict(custom_data) if custom_data else None,
         'ros_distro': ros_distro,
     }
+
+
+def free_name(path: str) -> str:
+    """Return ``path``, or ``path.1``, ``path.2``, ... : the first that does not exist."""
+    n, name = 0, path
+    while os.path.lexists(name):
+        n += 1
+        name = f'{path}.{n}'
+    return name
 
 
 def write_metadata_yaml(bag_dir: str, info: dict) -> None:

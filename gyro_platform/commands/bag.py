@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 
+from gyro_platform.bag.errors import BagReadError
 from gyro_platform.bag.repair import mcap_files, metadata_problem, repair_bag
 
 
@@ -26,6 +27,8 @@ def add_parser(subparsers) -> None:
 def run_repair(args) -> int:
     """Rebuild a readable bag from a truncated or damaged recording."""
     folder = os.path.isdir(args.bag)
+    if not os.path.lexists(args.bag):
+        raise BagReadError(f'no such bag: {args.bag}')
     meta_problem = metadata_problem(args.bag, mcap_files(args.bag)) if folder else None
     results = repair_bag(args.bag)
     for r in results:

@@ -36,11 +36,19 @@ def motion_of(args, odometry_heading: float = 0.0) -> BaseMotion:
     Raises
     ------
     ValueError
-        For a non-positive duration or rate, or a bag without a usable base motion (one
-        line).
+        For a non-positive duration or rate, a bag marked incomplete, or a bag without a
+        usable base motion (one line).
+    BagReadError
+        A missing or damaged bag.
 
     """
     if args.bag:
+        from gyro_platform.bag.reader import BagReader
+        from gyro_platform.bag.writer import INCOMPLETE_KEY
+        incomplete = BagReader(args.bag).custom_data().get(INCOMPLETE_KEY)
+        if incomplete:   # an interrupted import or replay: its end is missing
+            raise ValueError(f'{args.bag} is marked incomplete ({incomplete}): a partial bag, '
+                             'its end is missing; import or replay it again')
         return bag_motion(args.bag, odometry_heading=odometry_heading)
     if not (args.duration > 0 and args.rate > 0 and math.isfinite(args.duration * args.rate)):
         raise ValueError('--duration and --rate must be positive')

@@ -1,6 +1,8 @@
 """``gyro-platform replay``: simulate the platform over a recorded base motion."""
 from __future__ import annotations
 
+import sys
+
 from gyro_platform.config import load_params_file
 
 
@@ -21,13 +23,17 @@ def add_parser(subparsers) -> None:
     p.add_argument('--velocity-topic', default='/base/velocity',
                    help='velocity input topic: TwistStamped, TwistWithCovarianceStamped or '
                         'nav_msgs/Odometry, the type read from the bag (default: %(default)s)')
-    p.add_argument('--acceleration-topic', default='/base/acceleration',
-                   help='AccelStamped input topic (default: %(default)s)')
-    p.add_argument('--fix-topic', default='/base/fix',
-                   help='NavSatFix input topic (default: %(default)s)')
+    p.add_argument('--acceleration-topic', default=None,
+                   help='AccelStamped input topic; one named must be in the bag (default: '
+                        '/base/acceleration if there, else the simulator estimates it)')
+    p.add_argument('--fix-topic', default=None,
+                   help='NavSatFix input topic; one named must be in the bag (default: '
+                        '/base/fix if there, else the track starts at initial_latitude, '
+                        'initial_longitude)')
     p.add_argument('--no-tf', action='store_true',
                    help='do not write /tf (tf2_msgs/msg/TFMessage, frame_id -> '
-                        'platform_frame_id)')
+                        "platform_frame_id); without it the input's /tf is copied as "
+                        '/input/tf')
     p.add_argument('-q', '--quiet', action='store_true',
                    help='no progress bar and no summary')
     p.set_defaults(func=run)
@@ -35,7 +41,11 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     """Run the simulator over a bag's base motion and write an output bag."""
-    from gyro_platform.replay import replay   # heavy (the kernels): only when it runs
+    try:
+        from gyro_platform.replay import replay   # heavy (the kernels): only when it runs
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt('interrupted before the replay began: no output written') \
+            from None
     params = load_params_file(args.params) if args.params else {}
     summary = replay(args.input, args.output, params,
                      velocity_topic=args.velocity_topic,
@@ -43,4 +53,7 @@ def run(args) -> int:
                      fix_topic=args.fix_topic, tf=not args.no_tf, progress=not args.quiet)
     if not args.quiet:
         print(summary.text())
+    else:                # what was assumed or lost is said even then, once
+        for line in summary.defaults + summary.losses:
+            print(f'gyro-platform: note: {line}', file=sys.stderr)
     return 0
