@@ -350,12 +350,18 @@ class _Stopped(Exception):
 
 
 def _log_offset(ev, summary: ReplaySummary) -> int | None:
-    """Log time - stamp of the chunk's first velocity sample (0 within SAME_CLOCK_NS); None."""
-    first = np.flatnonzero(ev.kind[:ev.count] == VELOCITY)
-    if not len(first):
+    """
+    Return the outputs' log time - stamp: 0 on one clock, else the input's; None: no sample.
+
+    The median of log time - stamp over the first chunk holding velocity samples (one bad
+    stamp does not move it); within :data:`SAME_CLOCK_NS` the clocks are one (0).
+    """
+    velocity = np.flatnonzero(ev.kind[:ev.count] == VELOCITY)
+    if not len(velocity):
         return None
-    i = int(first[0])
-    offset = int(ev.log[i:i + 1].view(np.uint64)[0]) - int(ev.ns[i])
+    logs = ev.log[velocity].view(np.uint64).astype(object)   # exact: uint64 log times
+    diffs = sorted(int(a) - int(b) for a, b in zip(logs, ev.ns[velocity]))
+    offset = diffs[len(diffs) // 2]
     if abs(offset) <= SAME_CLOCK_NS:
         return 0
     summary.defaults.append(
