@@ -149,6 +149,21 @@ def test_a_topic_named_that_is_not_in_the_bag_is_an_error(robot, tmp_path, capsy
 
 
 # ---------------------------------------------------------------- interrupted (issue 17)
+def sigint_once_writing(argv, out):
+    """Run gyro-platform ARGV; SIGINT it once ``<out>.partial`` exists; (status, stderr)."""
+    proc = subprocess.Popen([os.path.join(VENV_BIN, 'gyro-platform'), *map(str, argv)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: os.path.lexists(f'{out}.partial') or proc.poll() is not None, 300,
+                 'the partial output')
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode, err
+
+
 @pytest.fixture(scope='module')
 def long_bag(tmp_path_factory):
     return write_ours(str(tmp_path_factory.mktemp('long') / 'long'), seconds=60.0)
@@ -189,21 +204,11 @@ def test_sigint_to_the_command_leaves_the_mark_or_a_complete_output(long_bag, tm
     complete one.
     """
     out = tmp_path / 'out'
-    proc = subprocess.Popen([os.path.join(VENV_BIN, 'gyro-platform'), 'replay', long_bag,
-                             '-o', str(out), '-q'], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        wait_for(lambda: os.path.lexists(f'{out}.partial') or proc.poll() is not None, 300,
-                 'the partial output')
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=300)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    if proc.returncode == 0:
+    code, err = sigint_once_writing(['replay', long_bag, '-o', out, '-q'], out)
+    if code == 0:
         assert INCOMPLETE_KEY not in BagReader(out).custom_data()
         return
-    assert proc.returncode == 130, err
+    assert code == 130, err
     assert err.startswith('gyro-platform: interrupted after ') and err.endswith(
         f'the partial output is {out}.incomplete (marked incomplete)\n'), err
     assert not os.path.lexists(out) and not os.path.lexists(f'{out}.partial')

@@ -18,6 +18,7 @@ from gyro_platform.bag.reader import BagReader
 from gyro_platform.cli import main
 from gyro_platform.track_import import ImportInterrupted, parse_time, read_track, write_track
 import pytest
+from test_replay_realdata import sigint_once_writing
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
 KN = 1852.0 / 3600.0                     # m/s per knot
@@ -569,3 +570,26 @@ def test_an_interrupted_import_leaves_a_bag_marked_incomplete(tmp_path, capsys):
         == 2
     assert 'is marked incomplete' in capsys.readouterr().err
     assert not (tmp_path / 'b').exists()
+
+
+def test_ctrl_c_to_the_command_exits_130_and_leaves_the_mark(tmp_path):
+    """
+    Signal ``import`` once it writes: exit 130, one line, the bag kept marked incomplete.
+
+    Should it have finished first, exit 0 and a complete bag (never one that only looks so).
+    """
+    table = tmp_path / 'long.csv'
+    with open(table, 'w') as f:
+        f.write('time,latitude,longitude,ground_speed,track\n')
+        for k in range(200_000):
+            f.write(f'{1714543920 + k / 10:.1f},50.0,{8.0 + k * 1e-6:.6f},10.0,90.0\n')
+    out = tmp_path / 'bag'
+    code, err = sigint_once_writing(['import', table, '-o', out, '--speed-unit', 'm/s'], out)
+    if code == 0:
+        assert 'gyro_platform.incomplete' not in BagReader(out).custom_data()
+        return
+    assert code == 130, err
+    assert err.startswith('gyro-platform: interrupted: ') and err.endswith(
+        f'samples written; the partial bag is {out}.incomplete (marked incomplete)\n'), err
+    assert err.count('\n') == 1 and not out.exists() and not os.path.lexists(f'{out}.partial')
+    assert 'gyro_platform.incomplete' in BagReader(f'{out}.incomplete').custom_data()

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import sys
 
+from gyro_platform.bag.errors import BagReadError
 from gyro_platform.config import load_params_file
+from gyro_platform.core.parameters import ParameterError
 
 
 def add_parser(subparsers) -> None:
@@ -47,10 +49,16 @@ def run(args) -> int:
         raise KeyboardInterrupt('interrupted before the replay began: no output written') \
             from None
     params = load_params_file(args.params) if args.params else {}
-    summary = replay(args.input, args.output, params,
-                     velocity_topic=args.velocity_topic,
-                     acceleration_topic=args.acceleration_topic,
-                     fix_topic=args.fix_topic, tf=not args.no_tf, progress=not args.quiet)
+    try:
+        summary = replay(args.input, args.output, params,
+                         velocity_topic=args.velocity_topic,
+                         acceleration_topic=args.acceleration_topic,
+                         fix_topic=args.fix_topic, tf=not args.no_tf, progress=not args.quiet)
+    except (BagReadError, ParameterError):
+        raise                   # gyro-platform's one line
+    except ValueError as err:   # e.g. a state the gate finds non-finite: one line, no output
+        print(f'gyro-platform: error: {err}', file=sys.stderr)
+        return 2
     if not args.quiet:
         print(summary.text())
     else:                # what was assumed or lost is said even then, once
