@@ -40,7 +40,7 @@ from gyro_platform.bag.data_section import DataSection
 from gyro_platform.bag.inputs import (accepted_types, canonical_type, foreign_decoder,
                                       input_layout, INPUT_NAMES, VELOCITY_INPUT_OF_TYPE)
 from gyro_platform.bag.interrupt import finish_incomplete, StopSignals
-from gyro_platform.bag.reader import BagInfo, BagReader, BagReadError
+from gyro_platform.bag.reader import BagInfo, BagReader, BagReadError, file_metadata
 from gyro_platform.bag.schemas import full_definition, SchemaError
 from gyro_platform.bag.writer import (BagExistsError, ChunkWriter, DEFAULTS_KEY,
                                       INCOMPLETE_KEY, PARAMETERS_KEY, REPAIRED_KEY)
@@ -327,11 +327,26 @@ def _defaults(info: BagInfo, topics: dict, types: dict, values: dict, given: dic
 
 
 def _repaired(reader: BagReader) -> dict:
-    """Topic -> (kept, held) of an input ``bag repair`` rebuilt (REPAIRED_KEY), or {}."""
+    """
+    Return topic -> (kept, held) of an input ``bag repair`` rebuilt, or {}.
+
+    From the rebuilt files' own Metadata records (:data:`REPAIRED_KEY`: a single ``.mcap``
+    repaired has no metadata.yaml of its own), else from metadata.yaml's custom_data.
+    """
+    lost: dict[str, tuple[int, int]] = {}
     try:
+        for file in reader.files:
+            for record in file_metadata(file, REPAIRED_KEY):
+                for topic, text in record.items():
+                    kept, held = (int(x) for x in str(text).split())
+                    k0, h0 = lost.get(topic, (0, 0))
+                    lost[topic] = (k0 + kept, h0 + held)
+        if lost:
+            return lost
         data = yaml.safe_load(reader.custom_data().get(REPAIRED_KEY, '')) or {}
         return {str(k): (int(v[0]), int(v[1])) for k, v in data.items()}
-    except (yaml.YAMLError, AttributeError, TypeError, ValueError, IndexError, KeyError):
+    except (BagReadError, yaml.YAMLError, AttributeError, TypeError, ValueError, IndexError,
+            KeyError):
         return {}
 
 

@@ -259,14 +259,16 @@ def test_fewer_states_than_velocity_samples_say_how_many_and_why(tmp_path, capsy
                     'counts are not in the data section (damaged or zeroed records)']
 
 
-def test_a_repaired_input_says_what_its_repair_lost(tmp_path, capsys):
+@pytest.mark.parametrize('target', ['folder', 'file'])
+def test_a_repaired_input_says_what_its_repair_lost(tmp_path, capsys, target):
     """A zeroed chunk: replay refuses, repair rebuilds, the replay says what is missing."""
     bag = _damaged(tmp_path, 'zeroed_chunk')
     out = tmp_path / 'out'
     with pytest.raises(SystemExit):
         main(['replay', bag, '-o', str(out)])
     assert 'try: gyro-platform bag repair' in capsys.readouterr().err
-    assert main(['bag', 'repair', bag]) == 0
+    # the folder, or the file the message names (then no metadata.yaml is rewritten)
+    assert main(['bag', 'repair', bag if target == 'folder' else mcap_files(bag)[0]]) == 0
     capsys.readouterr()
     kept = BagReader(bag).info().topics['/base/velocity'].count
     assert main(['replay', bag, '-o', str(out)]) == 0

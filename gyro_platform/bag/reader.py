@@ -275,6 +275,17 @@ def _iter_file(file: str, wanted: set | None):
                 topic, schemas.get(sid, ''))
 
 
+def file_metadata(file: str, name: str) -> list[dict]:
+    """Return the MCAP Metadata records ``name`` of a finished file (indexed), [] if none."""
+    try:
+        with open(file, 'rb') as f:
+            return [dict(m.metadata) for m in SeekingReader(f).iter_metadata()
+                    if m.name == name]
+    except _READ_ERRORS as err:
+        raise BagReadError(f'{file}: corrupt MCAP metadata ({type(err).__name__}: '
+                           f'{one_line(err)}); try: gyro-platform bag repair {file}') from None
+
+
 def read_summary(file: str) -> dict | None:
     try:
         with open(file, 'rb') as f:
@@ -294,4 +305,4 @@ def read_messages(path: str, topics: Iterable[str] | None = None):
 
 
 __all__ = ['BagInfo', 'BagReadError', 'BagReader', 'TopicInfo', 'check_complete',
-           'read_messages', 'regular_file', 'resolve_files']
+           'file_metadata', 'read_messages', 'regular_file', 'resolve_files']

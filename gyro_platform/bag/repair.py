@@ -81,6 +81,9 @@ def _salvage(src: str, dst: str, result: FileRepair) -> None:
         writer = McapWriter(fout, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
         writer.start('ros2', 'gyro_platform bag repair')
         _copy(DataSection(src, salvage=True), writer, result)
+        lost = _lost(result)
+        if lost:   # in the file too: a single .mcap repaired has no metadata.yaml of its own
+            writer.add_metadata(REPAIRED_KEY, {t: f'{k} {h}' for t, (k, h) in lost.items()})
         topics = [{'name': name, 'type': v[0], 'qos': v[2], 'type_hash': v[3],
                    'message_count': v[1]} for name, v in result.topics.items()]
         info = bag_metadata([{'path': os.path.basename(dst), 'start_ns': result.start_ns,
@@ -122,7 +125,11 @@ def _copy(section: DataSection, writer, result: FileRepair) -> None:
             try:
                 if op == OP_METADATA:
                     name, metadata = parse_metadata(data, off, length)
-                    if name != 'rosbag2':     # regenerated from what survived
+                    if name == REPAIRED_KEY:  # repaired before: what it held then counts
+                        for topic, text in metadata.items():
+                            held = int((str(text).split() or ['0'])[-1])
+                            result.held[topic] = max(result.held.get(topic, 0), held)
+                    elif name != 'rosbag2':   # regenerated from what survived
                         writer.add_metadata(name, metadata)
                 elif op == OP_SCHEMA:
                     sid, name, encoding, text = parse_schema(data, off, length)
@@ -197,6 +204,16 @@ def repair_file(path: str) -> FileRepair:
     os.rename(tmp, path)
     result.kept_as, result.repaired = kept, True
     return result
+
+
+def _lost(result: FileRepair) -> dict:
+    """Topic -> (kept, held) of the topics a rebuilt file lost messages of."""
+    lost = {}
+    for name, held in result.held.items():   # empty unless the file was rebuilt
+        kept = result.topics.get(name, [None, 0])[1]
+        if held > kept:
+            lost[name] = (kept, held)
+    return lost
 
 
 def _summary_counts(path: str) -> dict:
@@ -294,12 +311,10 @@ def repair_bag(path: str) -> list[FileRepair]:
             for name, (msg_type, count, qos, thash) in r.topics.items():
                 entry = merged.setdefault(name, [msg_type, 0, qos, thash])
                 entry[1] += count
-            for name, n in (r.held if r.repaired else {}).items():
-                kept = r.topics.get(name, [None, 0])[1]
-                if n > kept:
-                    entry = lost.setdefault(name, [0, 0])
-                    entry[0] += kept
-                    entry[1] += n
+            for name, (kept, held) in (_lost(r) if r.repaired else {}).items():
+                entry = lost.setdefault(name, [0, 0])
+                entry[0] += kept
+                entry[1] += held
         if lost:
             custom[REPAIRED_KEY] = yaml.safe_dump(lost, sort_keys=True)
         info = bag_metadata(
