@@ -23,11 +23,22 @@ NODE_NAME = 'gyro_platform_node'
 _P = ParamSpec
 NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
     _P('frame_id', 'frame', 'enu', '-',
-       'header.frame_id of platform/orientation, platform/error and platform/tilt: the local '
-       'east-north-up frame at the pivot (REP 103); the parent frame of the TF.'),
+       'The local east-north-up frame at the pivot (REP 103): header.frame_id of '
+       'platform/orientation and platform/tilt_enu, the parent frame of the TF, and (unless '
+       'input_frame_id says otherwise) the frame the velocity and acceleration inputs must '
+       'name, or leave empty.'),
+    _P('input_frame_id', 'str', '', '-',
+       'The header.frame_id a TwistStamped, TwistWithCovarianceStamped or AccelStamped input '
+       'must name (or leave empty) for its numbers to be taken as ENU; others are rejected '
+       "(rejected_frame). '' = frame_id; a GNSS driver's antenna frame (e.g. gps) whose "
+       "twist is ENU; '*' = any frame (no check).", structural=True),
     _P('platform_frame_id', 'frame', 'platform', '-',
        'header.frame_id of platform/imu: the platform (instrument) axes; the child frame of '
-       'the TF.'),
+       'the TF and of platform/error.'),
+    _P('ideal_frame_id', 'frame', 'platform_ideal', '-',
+       'header.frame_id of platform/tilt and platform/error: the axes of the ideal '
+       '(unperturbed) platform, ENU turned about the vertical by the ideal azimuth (for the '
+       'azimuth-free platform it turns away from ENU at the Earth rate times sin(latitude)).'),
     _P('imu_orientation_covariance', 'variance', 1e-18, 'rad^2',
        'Diagonal of platform/imu orientation_covariance. The values are the simulated truth; '
        'the default is the numerical precision (REP 145 reads all zeros as unknown).',
@@ -48,8 +59,12 @@ NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
        'from the bag instead.', choices=tuple(VELOCITY_INPUTS), structural=True),
     _P('odometry_heading', 'float', 0.0, 'deg',
        "With velocity_input 'odometry': the angle from east to the odom frame's x axis, "
-       'counter-clockwise (0: the odom frame is ENU-aligned, REP 105).', low=-360.0,
+       'counter-clockwise. REP 105 only says odom is world-fixed, not how it is turned: 0 '
+       '(the default) assumes its x axis points east; the node says so at start.', low=-360.0,
        high=360.0, structural=True),
+    _P('odom_frame_id', 'frame', 'odom', '-',
+       "With velocity_input 'odometry': the header.frame_id an Odometry must name (or leave "
+       'empty); others are rejected (rejected_frame).', structural=True),
     _P('status_period', 'float', 10.0, 's',
        'Period of the status line on the console (input rate, accepted, rejected, tilt), on '
        'the steady clock; 0: none.', low=0.0, high=86400.0, structural=True),
@@ -60,6 +75,11 @@ NODE_OWN_PARAMETERS: tuple[ParamSpec, ...] = (
        'History depth of the best-effort (sensor-data) input subscriptions: 1 s at 1 kHz, to '
        'absorb scheduler stalls (100 ms and more seen on 2-core VMs).', low=1, high=100000,
        structural=True),
+    _P('input_reliability', 'str', 'best_effort', '-',
+       "Reliability of the input subscriptions: 'best_effort' (sensor-data QoS: matches every "
+       "publisher, drops what a busy machine cannot take) or 'reliable' (no loss from a "
+       'reliable publisher: it resends; a best-effort publisher does not match).',
+       choices=('best_effort', 'reliable'), structural=True),
     _P('record', 'bool', False, '-',
        'Record inputs and outputs into an MCAP rosbag2 bag (gyro_platform.bag.writer).',
        structural=True),
@@ -77,6 +97,11 @@ CORE_NAMES = tuple(spec.name for spec in CORE_PARAMETERS)
 GATE_NAMES = tuple(spec.name for spec in GATE_PARAMETERS)
 # Parameters rclpy declares by itself; not "unknown" when they appear in a params file.
 BUILTIN_NAMES = ('use_sim_time', 'start_type_description_service')
+
+
+def input_frame_names(values: dict[str, Any]) -> tuple[str, str]:
+    """Return the frames the inputs may name: (ENU inputs', Odometry's); '*' = any."""
+    return values['input_frame_id'] or values['frame_id'], values['odom_frame_id']
 
 
 def imu_covariances(values: dict[str, Any]) -> tuple[float, float, float]:

@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 
-from gyro_platform.bag.cdr import heading_rotation, message_size
+from gyro_platform.bag.cdr import heading_rotation, input_frames, message_size, platform_frames
 from gyro_platform.bag.chunks import (ACCELERATION, build_chunk, ChunkDecoder, Events, FIX,
                                       INDEX_HEAD, MESSAGE_HEAD, message_indexes, OTHER,
                                       VELOCITY)
@@ -33,7 +33,8 @@ from gyro_platform.bag.inputs import (accepted_types, canonical_type, foreign_de
 from gyro_platform.bag.reader import BagInfo, BagReader, BagReadError
 from gyro_platform.bag.schemas import full_definition, SchemaError
 from gyro_platform.bag.writer import BagExistsError, ChunkWriter, INCOMPLETE_KEY, PARAMETERS_KEY
-from gyro_platform.config import core_params, gate_values, imu_covariances, node_values
+from gyro_platform.config import (core_params, gate_values, imu_covariances, input_frame_names,
+                                  node_values)
 from gyro_platform.core.gate import COUNTERS, Gate
 from gyro_platform.topics import (absolute, ACCELERATION_TYPE, FIX_TYPE, OUTPUT_QOS,
                                   PLATFORM_TOPICS, PLATFORM_TYPES, TF_MSG_TEXT, TF_TOPIC,
@@ -244,9 +245,10 @@ def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topi
          types: dict, values: dict, tf: bool, summary: ReplaySummary,
          progress: bool) -> None:
     rot = heading_rotation(values['odometry_heading'])
+    frames = input_frames(*input_frame_names(values))      # as the node takes them
     kinds = {topics[kind]: (kind, input_layout(kind, msg_type))
              for kind, msg_type in types.items()}
-    fallback = {kind: foreign_decoder(msg_type, input_layout(kind, msg_type), rot)
+    fallback = {kind: foreign_decoder(msg_type, input_layout(kind, msg_type), rot, frames)
                 for kind, msg_type in types.items()}
     # what this replay writes replaces the input's: the platform topics, and /tf only when
     # the input is an output of ours (a robot's /tf is copied; ours joins it on that topic)
@@ -280,7 +282,7 @@ def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topi
     try:
         summary.summary_count = info.message_count
         for file in reader.files:
-            decoder = ChunkDecoder(kinds, fallback, file, rot)
+            decoder = ChunkDecoder(kinds, fallback, file, rot, frames)
             chan_out = np.full(65536, -1, dtype=np.int64)
             section = DataSection(file)
             for records in section.buffers():
@@ -325,12 +327,13 @@ class _ChunkBuilder:
     def __init__(self, writer: ChunkWriter, values: dict, out_channels: np.ndarray,
                  n_channels: int):
         self.writer = writer
-        self.frame = np.frombuffer(values['frame_id'].encode(), dtype=np.uint8)
-        self.child = np.frombuffer(values['platform_frame_id'].encode(), dtype=np.uint8)
+        self.frames = platform_frames(values['frame_id'], values['platform_frame_id'],
+                                      values['ideal_frame_id'])
         self.cov = np.array(imu_covariances(values))
         self.out_channels = out_channels.astype(np.int64)
         self.n_channels = n_channels
-        self.per_state = sum(MESSAGE_HEAD + message_size(w, len(self.frame), len(self.child))
+        lens = [len(f) for f in self.frames]
+        self.per_state = sum(MESSAGE_HEAD + message_size(w, lens)
                              for w in range(len(OUTPUT_TOPICS)))
         self._empty = Events()
         for name, dtype in (('off', np.int64), ('length', np.int64), ('rec', np.int64),
@@ -351,7 +354,7 @@ class _ChunkBuilder:
         idx_off = np.empty(m_cap, dtype=np.int64)
         size, m = build_chunk(ev.buf, ev.off, ev.length, ev.rec, ev.chan, ev.log, n, chan_out,
                               released.event, released.ns, released.rows, released.count,
-                              self.out_channels, self.frame, self.child, self.cov, out,
+                              self.out_channels, self.frames, self.cov, out,
                               idx_chan, idx_log, idx_off)
         if m == 0:
             return

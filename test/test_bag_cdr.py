@@ -32,14 +32,17 @@ def test_platform_encoder_reads_back_equal(frame):
     row[O_ERR:O_ERR + 4] = 1.0, 0.0, 2e-9, -3e-9
     row[O_ANG:O_ANG + 3] = 1.0 / 3.0, -2.5, 3.5e-12
     ns = -5_000_000_001       # a negative stamp: sec -6, nanosec 999999999
-    encoder = cdr.PlatformEncoder(frame)
+    ideal = 'i' + frame[::-1]       # the error and the tilt are in the ideal frame
+    encoder = cdr.PlatformEncoder(frame, ideal_frame_id=ideal)
     for which, cls in ((cdr.ORIENTATION, QuaternionStamped), (cdr.ERROR, QuaternionStamped),
-                       (cdr.TILT, Vector3Stamped)):
+                       (cdr.TILT, Vector3Stamped), (cdr.TILT_ENU, Vector3Stamped)):
         data = encoder.encode(which, ns, row)
         msg = deserialize_message(data, cls)
         assert len(data) == len(serialize_message(msg))
         assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (-6, 999_999_999)
-        assert msg.header.frame_id == frame
+        assert msg.header.frame_id == (ideal if which in (cdr.ERROR, cdr.TILT) else frame)
+        if which == cdr.TILT_ENU:
+            continue        # its values: test_platform_outputs
         if cls is QuaternionStamped:
             q = msg.quaternion
             base = O_ORI if which == cdr.ORIENTATION else O_ERR

@@ -255,6 +255,22 @@ def test_tilt_and_error_plots_are_in_arcmin(bag):
     assert abs(bag.value(x, tilts[-1]) - bag.value(x, tilts[0])) > 1e-6   # it moves
 
 
+def test_tilt_about_east_and_north_is_plotted_from_tilt_enu(bag):
+    """The east/north series read /platform/tilt_enu (frame enu), in arcmin, beside x0/y0."""
+    by_label = {s['label']: s['value'] for s in panels('Plot')['Plot!tilt']['paths']}
+    east, north = by_label['tilt about east [arcmin]'], by_label['tilt about north [arcmin]']
+    x0 = by_label['tilt about x0 [arcmin]']
+    enu, ideal = bag.all['/platform/tilt_enu'], bag.all['/platform/tilt']
+    assert len(enu) == len(ideal) == RATE * SECONDS + 1
+    assert {m.header.frame_id for m in enu} == {'enu'}
+    assert {m.header.frame_id for m in ideal} == {'platform_ideal'}
+    for m in enu:
+        assert bag.value(east, m) == pytest.approx(m.vector.x * ARCMIN, rel=1e-12)
+        assert bag.value(north, m) == pytest.approx(m.vector.y * ARCMIN, rel=1e-12)
+    # at the first sample the ideal (azimuth-free) axes are ENU's: the same numbers
+    assert bag.value(east, enu[0]) == pytest.approx(bag.value(x0, ideal[0]), rel=1e-9)
+
+
 def test_imu_rate_plot_is_in_deg_per_hour(bag):
     """Needs /platform/imu: at rest the platform turns with the local vertical, U cos(lat)."""
     config = panels('Plot')['Plot!imu_rate']

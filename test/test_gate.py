@@ -12,7 +12,8 @@ stamps, in order), and states within 1e-12.
 """
 from dataclasses import asdict, replace
 
-from gyro_platform.core.gate import ACCELERATION, BAD_ORIENTATION, FIX, Gate, OTHER, VELOCITY
+from gyro_platform.core.gate import (ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX, Gate, OTHER,
+                                     VELOCITY)
 from gyro_platform.core.kernel import layout as o
 import numpy as np
 import pytest
@@ -97,6 +98,10 @@ def random_stream(rng, n=1500, odometry=None):
                 [float(odometry.choice([0.0, 0.5, 1.002, np.nan])), 0.0, 0.0])
         elif r < 0.012:                  # ... and stamped before 1970
             add(BAD_ORIENTATION, -int(odometry.integers(1, 10**10)), [0.0, 0.0, 0.0])
+        elif r < 0.02:                   # a velocity or acceleration in a frame not taken
+            add(BAD_FRAME, ns + int(odometry.integers(-2, 3)) * step, [0.0, 0.0, 0.0])
+        elif r < 0.021:
+            add(BAD_FRAME, -int(odometry.integers(1, 10**10)), [0.0, 0.0, 0.0])
         if rng.random() < 0.003:                                   # accelerations that never
             for j in range(70):                                    # meet their velocity
                 add(ACCELERATION, ns + 10**9 * 3600 + j, a)
@@ -126,6 +131,8 @@ def run_reference(params, kinds, stamps, vals, limits=LIMITS):
             states += pipe.fix(ns, v[0], v[1], v[2])
         elif kind == BAD_ORIENTATION:
             states += pipe.bad_orientation(ns)
+        elif kind == BAD_FRAME:
+            states += pipe.bad_frame(ns)
     states += pipe.flush()
     return pipe.counters, states
 
@@ -183,7 +190,7 @@ def test_gate_equals_reference_gate(seed, params):
                 'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'gaps', 'resets',
                 'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix',
                 'rejected_kinematics', 'missing_estimated', 'rejected_stamp',
-                'rejected_orientation'):
+                'rejected_orientation', 'rejected_frame'):
         assert py_counters[key] > 0, key
     assert len(c_states) == len(py_states) == py_counters['accepted']
     assert [ns for ns, _ in c_states] == [ns for ns, _ in py_states]

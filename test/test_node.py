@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import NavSatFix
+from sensor_msgs.msg import NavSatFix, NavSatStatus
 import yaml
 
 TOL = 1e-12
@@ -171,15 +171,27 @@ def test_outputs_match_simulate(launch, io, ros, executor, with_acceleration):
 
 
 def test_fix_replaces_dead_reckoned_position(launch, io, ros):
-    node = launch('gyro_platform_node', '--ros-args', '-p', 'system:=ins_platform')
+    """
+    A fix between samples 19 and 20 sets the position of sample 20, as in simulate().
+
+    Reliable input, and events instead of time: samples 0-19 are taken before the fix goes,
+    and the fix before sample 20 (a NO_FIX fix sent after it, on the same topic, is counted
+    once it has been taken), whatever the scheduling of the node's callbacks.
+    """
+    node = launch('gyro_platform_node', '--ros-args', '-p', 'system:=ins_platform',
+                  '-p', 'input_reliability:=reliable', '-p', 'diagnostics_period:=0.2')
     io.wait_matched(node)
     t = on_stamps(np.arange(50) * 0.05)
     v = np.tile([30.0, 40.0, 0.0], (50, 1))
     for k in paced(ros, range(50)):
         if k == 20:
+            io.wait_diagnostics(lambda d: values_of(d).get('accepted') == '20', '20 accepted')
             io.send_fix(t[k], 10.0, 20.0)
-            n = len(io.diagnostics)  # one diagnostics period later the fix has been taken
-            wait_for(lambda: len(io.diagnostics) > n, 10.0, 'a diagnostics tick')
+            no_fix = NavSatFix()
+            no_fix.header.stamp = seconds_to_stamp(t[k])
+            no_fix.status.status = NavSatStatus.STATUS_NO_FIX
+            io.fix.publish(no_fix)
+            io.wait_diagnostics(lambda d: values_of(d).get('no_fix') == '1', 'the fixes taken')
         io.send_velocity(t[k], v[k])
     io.wait_outputs(50)
     pos = np.full((50, 2), np.nan)
@@ -288,7 +300,7 @@ def test_sigterm_closes_recording_with_inputs_and_outputs(launch, io, ros, tmp_p
     for k in paced(ros, range(40)):
         io.send_velocity(k * 0.01, [1.0, 2.0, 0.0])
     io.wait_outputs(40)
-    wait_for(lambda: '40 accepted, 0 rejected; tilt' in node.stderr(), 10.0,
+    wait_for(lambda: '40 accepted, 0 rejected, 0 missing; tilt' in node.stderr(), 10.0,
              'a status line with the 40 samples')
     assert node.stop(signal.SIGTERM) == 0, node.logs()
     with open(bag / 'metadata.yaml') as f:
@@ -304,24 +316,48 @@ def test_sigterm_closes_recording_with_inputs_and_outputs(launch, io, ros, tmp_p
                  'inputs: /base/velocity (geometry_msgs/msg/TwistStamped)',
                  '/platform/imu', f'recording into {bag}', 'waiting for samples on',
                  'waiting for the first sample',
-                 '40 velocity message(s) received, 40 sample(s) simulated',
+                 '40 velocity message(s) received: 40 accepted (simulated), 0 rejected, '
+                 '0 missing',
                  f'bag {bag}: '):
         assert line in logs, f'{line!r} not in the logs\n{logs}'
 
 
-def test_unwritable_bag_path_is_an_error_but_node_keeps_publishing(launch, io, ros, tmp_path):
-    blocker = tmp_path / 'a_file'
-    blocker.write_text('not a folder')
+def _unusable_bag_path(tmp_path, case):
+    """Make a bag path that cannot be created; (path, words of the reason)."""
+    if case == 'existing folder':
+        (tmp_path / 'taken').mkdir()
+        return tmp_path / 'taken', 'already exists'
+    if case == 'existing file':
+        (tmp_path / 'taken').write_text('a file')
+        return tmp_path / 'taken', 'already exists'
+    if case == 'under a file':
+        (tmp_path / 'a_file').write_text('not a folder')
+        return tmp_path / 'a_file' / 'bag', 'Not a directory'
+    if case == 'read-only folder':
+        (tmp_path / 'ro').mkdir()
+        (tmp_path / 'ro').chmod(0o500)
+        return tmp_path / 'ro' / 'bag', 'Permission denied'
+    return tmp_path / ('b' * 300), 'File name too long'
+
+
+@pytest.mark.parametrize('case', ['existing folder', 'existing file', 'under a file',
+                                  'read-only folder', 'name too long'])
+def test_unusable_bag_path_refuses_to_start_with_one_line(launch, tmp_path, case):
+    """record:=true into a path that cannot be made: exit 2, one line; nothing is recorded."""
+    if case == 'read-only folder' and os.geteuid() == 0:
+        pytest.skip('root writes into read-only folders')
+    path, why = _unusable_bag_path(tmp_path, case)
+    before = sorted(p.name for p in tmp_path.iterdir())
     node = launch('gyro_platform_node', '--ros-args', '-p', 'record:=true',
-                  '-p', f'bag_path:={blocker}/bag', '-p', 'diagnostics_period:=0.2')
-    io.wait_matched(node)
-    for k in paced(ros, range(10)):
-        io.send_velocity(k * 0.01, [1.0, 2.0, 0.0])
-    io.wait_outputs(10)
-    io.wait_diagnostics(lambda d: d.status[0].level == DiagnosticStatus.ERROR
-                        and 'cannot record' in d.status[0].message, 'an ERROR about the bag')
-    assert node.stop() == 0
-    assert 'cannot record' in node.stderr() + node.stdout()
+                  '-p', f'bag_path:={path}')
+    assert node.wait(START_S) == 2, node.logs()
+    lines = [line for line in node.stderr().splitlines() if line.strip()]
+    assert len(lines) == 1, node.logs()
+    assert lines[0].startswith("gyro_platform_node: invalid parameter 'bag_path': cannot "
+                               f'record into {path}'), lines[0]
+    assert why in lines[0], lines[0]
+    after = sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith('gyro_'))
+    assert after == [p for p in before if not p.startswith('gyro_')]   # nothing created
 
 
 def test_best_effort_publisher_matches(launch, ros):

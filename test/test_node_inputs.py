@@ -112,6 +112,8 @@ class Node:
         self.ros = ros
         args = ['--ros-args', '-r', f'__ns:={self.ns}', '--params-file', str(params),
                 '-p', f'velocity_input:={velocity_input}']
+        if velocity_input == 'twist_with_covariance':   # a GNSS driver's antenna frame, ENU twist
+            args += ['-p', 'input_frame_id:=gps']
         if bag is not None:
             args += ['-p', 'record:=true', '-p', f'bag_path:={bag}']
         self.proc = launch('gyro_platform_node', *args)

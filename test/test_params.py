@@ -3,6 +3,7 @@ import glob
 import math
 import os
 
+from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from gyro_platform import ParameterError, simulate
 from gyro_platform.config import core_params, gate_values, NODE_BY_NAME, NODE_NAME, \
     NODE_PARAMETERS
@@ -116,6 +117,8 @@ def test_integer_for_float_parameter_is_accepted(context):
     (('-p', 'pendulosity:=-1.0'), 'pendulosity'),  # the core's cross-check (not a range)
     (('-p', 'velocity_input:=imu'), 'velocity_input'),
     (('-p', 'odometry_heading:=400.0'), 'odometry_heading'),
+    (('-p', 'input_reliability:=sometimes'), 'input_reliability'),
+    (('-p', 'ideal_frame_id:=a b'), 'ideal_frame_id'),
 ])
 def test_invalid_parameter_raises_one_line_naming_it(context, args, name):
     with pytest.raises(ParameterError) as err:
@@ -176,3 +179,71 @@ def test_descriptor_ranges_hold_the_core_limits():
         if spec.kind == 'float' and spec.low is not None:
             (r,) = descriptor(spec).floating_point_range
             assert math.isfinite(r.from_value) and r.from_value == spec.low
+
+
+def test_input_reliability_sets_the_subscriptions_qos(context):
+    from rclpy.qos import ReliabilityPolicy
+    for value, policy in (('best_effort', ReliabilityPolicy.BEST_EFFORT),
+                          ('reliable', ReliabilityPolicy.RELIABLE)):
+        node = make_node(context, '-p', f'input_reliability:={value}')
+        try:
+            for sub in (node.sub_velocity, node.sub_acceleration, node.sub_fix):
+                assert sub.qos_profile.reliability == policy
+                assert sub.qos_profile.depth == 1000
+            assert descriptor(NODE_BY_NAME['input_reliability']).read_only
+        finally:
+            node.destroy_node()
+
+
+def test_frames_change_at_run_time_the_inputs_frame_too(context):
+    """frame_id, platform_frame_id, ideal_frame_id: outputs and the input check follow."""
+    from geometry_msgs.msg import TwistStamped
+    from gyro_platform.bag.cdr import ERROR, TILT, TILT_ENU
+    from rclpy.serialization import deserialize_message, serialize_message
+    node = make_node(context)
+    try:
+        assert node.set_parameters([rclpy.Parameter('frame_id', value='local_enu'),
+                                    rclpy.Parameter('ideal_frame_id', value='ideal')])[0] \
+            .successful
+        row = np.zeros(24)
+        row[1] = row[5] = 1.0
+        frames = [deserialize_message(node.encoder.encode(w, 0, row), cls).header.frame_id
+                  for w, cls in ((ERROR, QuaternionStamped), (TILT, Vector3Stamped),
+                                 (TILT_ENU, Vector3Stamped))]
+        assert frames == ['ideal', 'ideal', 'local_enu']
+        for frame, counted in (('enu', 'rejected_frame'), ('local_enu', 'accepted')):
+            msg = TwistStamped()
+            msg.header.frame_id, msg.header.stamp.sec = frame, 10 + len(frame)
+            node._on_velocity(serialize_message(msg))
+            assert node.gate.counters[counted] == 1
+    finally:
+        node.destroy_node()
+
+
+def test_a_non_finite_state_is_published_nowhere_and_stays_error(context):
+    """
+    A state with a NaN (an absurd drift_rate gives one): withheld, said once, ERROR that stays.
+
+    Through the node's own path: the gate's released rows go to _publish, which checks them.
+    """
+    from geometry_msgs.msg import TwistStamped
+    from gyro_platform.ros.diagnostics import assess
+    from rclpy.serialization import serialize_message
+    node = make_node(context, '-p', 'record:=false')
+    try:
+        good = np.zeros(24)
+        good[1] = good[5] = 1.0
+        node._publish(1_000_000_000, good)
+        bad = good.copy()
+        bad[2] = np.nan
+        node._publish(2_500_000_000, bad)
+        node._publish(3_000_000_000, bad)
+        assert node.published == 1 and node.withheld == 2
+        level, message = assess(node.snapshot())
+        assert level == 2 and 'non-finite state at the sample stamped 2.500000000 s' in message
+        msg = TwistStamped()        # a good sample later: the ERROR stays (the state is lost)
+        msg.header.stamp.sec = 4
+        node._on_velocity(serialize_message(msg))
+        assert assess(node.snapshot())[0] == 2
+    finally:
+        node.destroy_node()

@@ -144,3 +144,100 @@ def test_no_tf(replayed, tmp_path):
     assert main(['replay', str(bag), '-o', str(tmp_path / 'no_tf'), '--no-tf', '-q']) == 0
     topics = BagReader(tmp_path / 'no_tf').info().topics
     assert '/tf' not in topics and topics['/platform/imu'].count == N
+
+
+def stationary_bag(path, seconds, rate_hz=1.0, frames=None):
+    """Write a base at rest (TwistStamped, frame 'enu' unless ``frames`` says per sample)."""
+    from geometry_msgs.msg import TwistStamped
+    with BagWriter(path) as w:
+        w.add_topic('/base/velocity', 'geometry_msgs/msg/TwistStamped')
+        for i in range(int(seconds * rate_hz) + 1):
+            ns = 1_700_000_000_000_000_000 + i * int(1e9 / rate_hz)
+            m = TwistStamped()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+            m.header.frame_id = 'enu' if frames is None else frames(i)
+            w.write('/base/velocity', m, ns)
+    return path
+
+
+def vectors(path, topic):
+    """(frame ids, stamps ns, (N, 3) vectors) of a Vector3Stamped topic of a bag."""
+    from geometry_msgs.msg import Vector3Stamped
+    msgs = [deserialize_message(d, Vector3Stamped)
+            for _, _, _, d in BagReader(path).raw_messages([topic])]
+    return ({m.header.frame_id for m in msgs},
+            np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs]),
+            np.array([[m.vector.x, m.vector.y, m.vector.z] for m in msgs]))
+
+
+@pytest.fixture(scope='module')
+def ins_six_hours(tmp_path_factory):
+    """ins_platform at 45° N at rest for 6 h (1 Hz): its ideal axes turn -63.6° from ENU."""
+    tmp = tmp_path_factory.mktemp('tilt_enu')
+    bag = stationary_bag(tmp / 'input', 6 * 3600.0)
+    params = {'system': 'ins_platform', 'initial_latitude': 45.0,
+              'initial_error': [1.0e-4, 0.0, 0.0]}
+    replay(bag, tmp / 'out', params, progress=False)
+    return tmp / 'out'
+
+
+def test_tilt_enu_is_the_tilt_about_east_and_north_of_the_orientation(ins_six_hours):
+    """
+    platform/tilt_enu against the orientation output: the platform's z axis in ENU.
+
+    z = R(q) e3 = (z_E, z_N, z_U); a tilt θ about the horizontal axis (m_E, m_N) puts it at
+    (sin θ m_N, -sin θ m_E, cos θ), so θ m_E = -θ z_N / h, θ m_N = θ z_E / h with
+    h = hypot(z_E, z_N), θ = atan2(h, z_U) (docs/physics.md §2.3).  Tolerance 1e-15 rad
+    absolute on tilts of 1e-4 rad (both are a few float operations on the same quaternion).
+    The ideal-axes tilt is that vector turned by the ideal azimuth, which for the azimuth-free
+    platform at rest runs at -U sin φ: checked to 1e-9 rad over the 6 h (a turn of 63.6°).
+    """
+    from geometry_msgs.msg import QuaternionStamped
+    out = ins_six_hours
+    frames, ns, enu = vectors(out, '/platform/tilt_enu')
+    ideal_frames, ns_ideal, ideal = vectors(out, '/platform/tilt')
+    assert frames == {'enu'} and ideal_frames == {'platform_ideal'}
+    assert np.array_equal(ns, ns_ideal) and len(ns) == 6 * 3600 + 1
+    ori = [deserialize_message(d, QuaternionStamped).quaternion
+           for _, _, _, d in BagReader(out).raw_messages(['/platform/orientation'])]
+    x, y, z, w = (np.array([getattr(q, c) for q in ori]) for c in 'xyzw')
+    z_e, z_n, z_u = 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)
+    h = np.hypot(z_e, z_n)
+    theta = np.arctan2(h, z_u)
+    np.testing.assert_allclose(enu[:, 0], -theta * z_n / h, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(enu[:, 1], theta * z_e / h, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(enu[:, 2], ideal[:, 2])      # the azimuth error: shared z
+    np.testing.assert_allclose(np.hypot(enu[:, 0], enu[:, 1]),
+                               np.hypot(ideal[:, 0], ideal[:, 1]), rtol=1e-12, atol=0)
+    t = (ns - ns[0]) / 1e9
+    psi_id = -U * math.sin(math.radians(45.0)) * t
+    turned = np.angle((ideal[:, 0] + 1j * ideal[:, 1]) * np.exp(1j * psi_id)
+                      / (enu[:, 0] + 1j * enu[:, 1]))
+    assert np.max(np.abs(turned)) < 1e-9
+    assert abs(psi_id[-1]) > math.radians(60)         # the frames really part
+    # the issue's figures: at 6000 s the ideal-axes tilt and the tilt about east and north
+    k = 6000
+    arcmin = 180 * 60 / math.pi
+    print('t=6000 s: tilt (ideal axes)', np.round(ideal[k, :2] * arcmin, 3),
+          'tilt_enu', np.round(enu[k, :2] * arcmin, 3), 'arcmin')
+    # turned by ψ_id(6000 s) = 17.7°: apart by 2 sin(ψ/2) = 0.31 of the tilt
+    assert np.hypot(*(ideal[k, :2] - enu[k, :2])) > 0.3 * np.hypot(*ideal[k, :2])
+
+
+def test_error_quaternion_names_the_ideal_frame_as_its_parent(ins_six_hours):
+    """platform/error = ideal -> platform: orientation = q_z(ψ_id) ∘ error, ψ_id = -U sin φ t."""
+    from geometry_msgs.msg import QuaternionStamped
+    out = ins_six_hours
+    msgs = {topic: [deserialize_message(d, QuaternionStamped)
+                    for _, _, _, d in BagReader(out).raw_messages([topic])]
+            for topic in ('/platform/error', '/platform/orientation')}
+    assert {m.header.frame_id for m in msgs['/platform/error']} == {'platform_ideal'}
+    assert {m.header.frame_id for m in msgs['/platform/orientation']} == {'enu'}
+    k = len(msgs['/platform/error']) - 1
+    e, o = msgs['/platform/error'][k].quaternion, msgs['/platform/orientation'][k].quaternion
+    psi = -U * math.sin(math.radians(45.0)) * k
+    c, s = math.cos(psi / 2), math.sin(psi / 2)
+    # (c, 0, 0, s) ∘ (e.w, e.x, e.y, e.z), Hamilton product, scalar first
+    prod = np.array([c * e.w - s * e.z, c * e.x - s * e.y, c * e.y + s * e.x, c * e.z + s * e.w])
+    got = np.array([o.w, o.x, o.y, o.z])
+    assert min(np.max(np.abs(prod - got)), np.max(np.abs(prod + got))) < 1e-9

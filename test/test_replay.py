@@ -21,14 +21,16 @@ def foreign_bag(tmp_path_factory):
 def test_cli_replay_of_a_rosbags_bag(foreign_bag, tmp_path, capsys):
     params = tmp_path / 'p.yaml'
     params.write_text('gyro_platform_node:\n  ros__parameters:\n    system: schuler_pendulum\n'
-                      '    initial_error: [1.0e-4, 0.0, 0.0]\n    frame_id: local_enu\n')
+                      '    initial_error: [1.0e-4, 0.0, 0.0]\n    frame_id: local_enu\n'
+                      '    input_frame_id: enu\n')      # the bag's inputs say 'enu'
     out = tmp_path / 'out'
     assert main(['replay', str(foreign_bag), '--params', str(params), '-o', str(out)]) == 0
     assert f'{2 * N} input samples -> {N} platform states' in capsys.readouterr().out
     info = BagReader(out).info()
     assert {k: v.count for k, v in info.topics.items()} == {
         '/base/velocity': N, '/base/acceleration': N, '/platform/orientation': N,
-        '/platform/error': N, '/platform/tilt': N, '/platform/imu': N, '/tf': N}
+        '/platform/error': N, '/platform/tilt': N, '/platform/imu': N, '/tf': N,
+        '/platform/tilt_enu': N}
     # readable by rosbags from the bag's own schemas; log time = the sample's stamp
     with AnyReader([out], default_typestore=get_typestore(Stores.EMPTY)) as reader:
         tilt = [(t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()
@@ -36,7 +38,7 @@ def test_cli_replay_of_a_rosbags_bag(foreign_bag, tmp_path, capsys):
     assert len(tilt) == N
     for log_time, msg in tilt[:5]:
         assert log_time == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        assert msg.header.frame_id == 'local_enu'
+        assert msg.header.frame_id == 'platform_ideal'     # the tilt is on the ideal axes
     assert tilt[0][1].vector.x == pytest.approx(1.0e-4, rel=1e-9)   # the initial error
 
 

@@ -36,7 +36,8 @@ T0 = 1_700_000_000_000_000_000
 STEP = 10_000_000
 FRAME = 'platform_local_enu'   # 18 chars: header padding of 5 bytes
 PARAMS = {'initial_error': [1e-4, -2e-4, 5e-5], 'initial_latitude': 30.0, 'frame_id': FRAME,
-          'max_speed': 80.0, 'max_gap': 0.05, 'reset_threshold': 0.5}
+          'max_speed': 80.0, 'max_gap': 0.05, 'reset_threshold': 0.5,
+          'input_frame_id': '*'}     # the inputs' frames vary for the padding: take any
 
 
 def big_endian_twist(ns, x, y, z):
@@ -182,11 +183,11 @@ def test_replay_bag_is_read_by_rosbags_mcap_ros2_and_mcap(replays):
     tmp, bulk, _, _ = replays
     bag = tmp / 'output'
     with Reader(bag) as reader:
-        # the input's 4 /platform/tilt are replaced; 5 outputs per state, /tf among them
-        assert reader.message_count == bulk.messages - 4 + 5 * bulk.states
+        # the input's 4 /platform/tilt are replaced; 6 outputs per state, /tf among them
+        assert reader.message_count == bulk.messages - 4 + 6 * bulk.states
     with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as reader:
         tilt = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
-                if c.topic == '/platform/tilt']
+                if c.topic == '/platform/tilt_enu']   # in frame_id
     assert len(tilt) == bulk.states and tilt[0].header.frame_id == FRAME
     with open(bag / 'output_0.mcap', 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])

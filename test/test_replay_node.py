@@ -16,7 +16,6 @@ from gyro_platform.bag.writer import BagWriter
 from gyro_platform.config import core_params, load_params_file
 from gyro_platform.replay import replay
 import numpy as np
-import pytest
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu

@@ -223,7 +223,8 @@ def test_a_robots_odometry_bag_replays_with_one_command(tmp_path, motion, twist_
     # the robot's /tf is copied, and the platform's transforms join it there
     assert {k: v.count for k, v in info.topics.items()} == {
         '/odom': N, '/tf': 2 * N, '/joint_states': N, '/platform/orientation': N,
-        '/platform/error': N, '/platform/tilt': N, '/platform/imu': N}
+        '/platform/error': N, '/platform/tilt': N, '/platform/imu': N,
+        '/platform/tilt_enu': N}
     assert info.topics['/odom'].type == 'nav_msgs/msg/Odometry'
     stored = yaml.safe_load(BagReader(out).custom_data()[PARAMETERS_KEY])
     assert stored['velocity_input'] == 'odometry' and stored['odometry_heading'] == 0.0
@@ -246,7 +247,7 @@ def test_gnss_twist_with_covariance_matches_twist(tmp_path, motion, twist_replay
                         'geometry_msgs/msg/TwistWithCovarianceStamped', stamps,
                         attitude.apply(body))
     params = tmp_path / 'params.yaml'
-    params.write_text(PARAMS)
+    params.write_text(PARAMS + '    input_frame_id: gps\n')    # the antenna frame, ENU twist
     out = tmp_path / 'out'
     assert main(['replay', str(bag), '--params', str(params), '-o', str(out), '-q',
                  '--velocity-topic', '/gps/vel']) == 0

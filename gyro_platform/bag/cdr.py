@@ -10,9 +10,12 @@ time, so both write the same bytes.  Output bytes equal rclpy's ``serialize_mess
 for the alignment padding, which is zero here (rclpy leaves it uninitialised).
 
 Decoding returns a status: DECODED, FOREIGN (another encapsulation, e.g. big-endian: the
-caller may ask rclpy: :mod:`gyro_platform.bag.foreign`), CORRUPT (too short, or lengths that
-point past the end) or BAD_QUATERNION (an Odometry whose pose orientation is not finite or not
-within QUATERNION_TOLERANCE of unit norm: x is its norm, the gate counts it).
+caller may ask rclpy: :mod:`gyro_platform.bag.inputs`), CORRUPT (too short, or lengths that
+point past the end), BAD_QUATERNION (an Odometry whose pose orientation is not finite or not
+within QUATERNION_TOLERANCE of unit norm: x is its norm, the gate counts it) or WRONG_FRAME (a
+velocity or acceleration whose ``header.frame_id`` is neither empty nor the frame its numbers
+must be in: ``frames`` = (the ENU frame, the odom frame) of :func:`input_frames`; the gate
+counts it as ``rejected_frame``).  A NavSatFix's frame (the antenna) is not checked.
 
 The velocity layouts give the ENU velocity of the base however it arrives: TwistStamped and
 TwistWithCovarianceStamped already are ENU; an Odometry's twist is in its ``child_frame_id``
@@ -26,10 +29,11 @@ import math
 
 from gyro_platform.core.gate import QUATERNION_TOLERANCE
 from gyro_platform.core.kernel.jit import jit, jit_inline
-from gyro_platform.core.kernel.layout import O_ANG, O_ERR, O_F, O_ORI, O_W
+from gyro_platform.core.kernel.layout import O_ANG, O_ERR, O_F, O_ORI, O_TILT, O_W
+from gyro_platform.core.kernel.quaternion import swing_twist
 import numpy as np
 
-DECODED, FOREIGN, CORRUPT, BAD_QUATERNION = 0, 1, 2, 3
+DECODED, FOREIGN, CORRUPT, BAD_QUATERNION, WRONG_FRAME = 0, 1, 2, 3, 4
 # what is read from a payload: the linear Vector3 of a TwistStamped or AccelStamped, the
 # Vector3 of a Vector3Stamped, (latitude, longitude, status) of a NavSatFix, the linear
 # Vector3 of a TwistWithCovarianceStamped, or the ENU velocity of an Odometry; the whole
@@ -43,7 +47,11 @@ ODOMETRY_TWIST = ODOMETRY_ORIENTATION + 32 + COVARIANCE_BYTES
 ODOMETRY_BYTES = ODOMETRY_TWIST + 48 + COVARIANCE_BYTES
 # the messages of a state: those of gyro_platform.topics.PLATFORM_TOPICS, then the TF
 # (tf2_msgs/msg/TFMessage, bags only)
-ORIENTATION, ERROR, TILT, IMU, TF = 0, 1, 2, 3, 4
+ORIENTATION, ERROR, TILT, IMU, TILT_ENU, TF = 0, 1, 2, 3, 4, 5
+# the frame ids a state's messages carry: frames[FRAME_ENU] (orientation, tilt_enu, the TF's
+# parent), frames[FRAME_PLATFORM] (the Imu, the TF's child), frames[FRAME_IDEAL] (the error's
+# parent, the tilt's axes): see PlatformEncoder
+FRAME_ENU, FRAME_PLATFORM, FRAME_IDEAL = 0, 1, 2
 IMU_VALUES = 4 + 9 + 3 + 9 + 3 + 9      # sensor_msgs/Imu after its Header: all float64
 NS_PER_S = 1_000_000_000
 
@@ -128,6 +136,27 @@ def header(b, d, size):
 
 
 @jit_inline
+def frame_is(b, d, expected):
+    """
+    Return True when the Header's frame_id at b[d:] is empty or equals ``expected``.
+
+    The caller has checked that the frame_id lies within the payload (:func:`header`); an
+    empty ``expected`` accepts any frame.
+    """
+    if expected.shape[0] == 0:
+        return True
+    flen = u32(b, d + 12)           # with the NUL
+    if flen <= 1:
+        return True
+    if flen - 1 != expected.shape[0]:
+        return False
+    for j in range(expected.shape[0]):
+        if b[d + 16 + j] != expected[j]:
+            return False
+    return True
+
+
+@jit_inline
 def odometry_velocity(b, q, rot, tmp8, tmpf):
     """
     (status, east, north, up) of the Odometry pose + twist starting at b[q] (8-aligned).
@@ -159,9 +188,13 @@ def odometry_velocity(b, q, rot, tmp8, tmpf):
 
 
 @jit_inline
-def decode_at(b, d, size, what, rot, tmp8, tmpf):
+def decode_at(b, d, size, what, rot, frames, tmp8, tmpf):
     """
     (status, stamp ns, x, y, z) of the payload at b[d:d+size].
+
+    ``frames`` = (ENU frame, odom frame) as uint8 arrays (:func:`input_frames`): a velocity
+    or acceleration whose frame_id is neither empty nor frames[0] (for an Odometry, frames[1])
+    decodes as WRONG_FRAME with its stamp (an empty array accepts any frame).
 
     ``what`` STAMPED_VECTOR: (x, y, z) of the linear part of a TwistStamped/AccelStamped;
     VECTOR3_STAMPED: of the Vector3; TWIST_WITH_COVARIANCE: of the twist's linear part of a
@@ -172,6 +205,8 @@ def decode_at(b, d, size, what, rot, tmp8, tmpf):
     st, ns, p = header(b, d, size)
     if st != DECODED:
         return st, ns, 0.0, 0.0, 0.0
+    if what != NAVSATFIX and not frame_is(b, d, frames[1] if what == ODOMETRY else frames[0]):
+        return WRONG_FRAME, ns, 0.0, 0.0, 0.0
     if what == NAVSATFIX:
         status_at = p                   # int8 status, then uint16 service aligned to 2
         q = align(align(p + 1, 2) + 2, 8)
@@ -203,10 +238,36 @@ def decode_at(b, d, size, what, rot, tmp8, tmpf):
 
 
 @jit
-def decode_buffer(b, what, rot):
+def decode_buffer(b, what, rot, frames):
     """:func:`decode_at` of a whole buffer (one message, e.g. from a raw subscription)."""
     tmp8 = np.empty(8, dtype=np.uint8)
-    return decode_at(b, 0, b.shape[0], what, rot, tmp8, tmp8.view(np.float64))
+    return decode_at(b, 0, b.shape[0], what, rot, frames, tmp8, tmp8.view(np.float64))
+
+
+def frame_array(frame_id: str) -> np.ndarray:
+    """Return a frame id as the (writable) uint8 array the kernels take."""
+    return np.array(bytearray(frame_id.encode()), dtype=np.uint8)
+
+
+def input_frames(enu_frame: str = '', odom_frame: str = '') -> tuple:
+    """
+    Return the ``frames`` argument of the decoders: the frames the inputs may name.
+
+    A TwistStamped, TwistWithCovarianceStamped or AccelStamped must say ``enu_frame`` (or
+    nothing), an Odometry ``odom_frame`` (or nothing); '' or '*' accepts any frame.
+    """
+    return tuple(frame_array('' if f == '*' else f) for f in (enu_frame, odom_frame))
+
+
+def frame_id_of(data: bytes) -> str:
+    """Return the Header's frame_id of a little-endian CDR payload ('' if unreadable)."""
+    if len(data) < 16:
+        return ''
+    n = int.from_bytes(data[12:16], 'little')
+    return data[16:16 + max(n - 1, 0)].decode(errors='replace')
+
+
+ANY_FRAME = input_frames()
 
 
 def heading_rotation(heading_deg: float) -> np.ndarray:
@@ -225,13 +286,14 @@ def heading_rotation(heading_deg: float) -> np.ndarray:
 NO_ROTATION = heading_rotation(0.0)
 
 
-def decode(b: np.ndarray, what: int, rot: np.ndarray = NO_ROTATION):
+def decode(b: np.ndarray, what: int, rot: np.ndarray = NO_ROTATION, frames=ANY_FRAME):
     """
     Decode one message: (status, stamp ns, x, y, z) of :func:`decode_at` over all of ``b``.
 
-    ``rot``: :func:`heading_rotation` of ``odometry_heading`` (ODOMETRY only).
+    ``rot``: :func:`heading_rotation` of ``odometry_heading`` (ODOMETRY only); ``frames``:
+    :func:`input_frames` (default: any frame).
     """
-    return decode_buffer(b, what, rot)
+    return decode_buffer(b, what, rot, frames)
 
 
 # =========================================================================== encoding
@@ -245,13 +307,19 @@ def tf_size(parent_len: int, child_len: int) -> int:
     return align(align(20 + parent_len + 1, 4) + 4 + child_len + 1, 8) + 8 * 7
 
 
-def message_size(which: int, frame_len: int, child_len: int) -> int:
-    """CDR bytes of message ``which`` of a state."""
+def message_size(which: int, frame_lens) -> int:
+    """CDR bytes of message ``which`` of a state; ``frame_lens`` those of ``frames``."""
+    enu, child, ideal = (frame_lens[FRAME_ENU], frame_lens[FRAME_PLATFORM],
+                         frame_lens[FRAME_IDEAL])
     if which == TF:
-        return tf_size(frame_len, child_len)
+        return tf_size(enu, child)
     if which == IMU:
-        return stamped_size(child_len, IMU_VALUES)
-    return stamped_size(frame_len, 3 if which == TILT else 4)
+        return stamped_size(child, IMU_VALUES)
+    if which == TILT_ENU:
+        return stamped_size(enu, 3)
+    if which == TILT:
+        return stamped_size(ideal, 3)
+    return stamped_size(enu if which == ORIENTATION else ideal, 4)
 
 
 @jit_inline
@@ -348,59 +416,90 @@ def put_tf(out, o, ns, frame, child, row, values, tmp8, tmpf):
 
 
 @jit_inline
-def put_platform(out, o, ns, frame, child, cov, row, which, values, tmp8, tmpf):
+def tilt_enu(row):
+    """
+    Return the tilt about east and north, and the azimuth error: (θ n_E, θ n_N, ψ_e).
+
+    The swing of the orientation's swing-twist split (docs/physics.md §2.3): orientation =
+    q_z(ψ_id)∘s∘t = (q_z(ψ_id)∘s∘q̄_z(ψ_id))∘(q_z(ψ_id)∘t), so its swing is the error's swing
+    turned by the ideal frame's azimuth ψ_id about the vertical: the same tilt θ about the
+    same axis, whose components are now on east and north.  ψ_e (about the common vertical)
+    is the error angles' third.
+    """
+    ex, ey, _ = swing_twist(row[O_ORI], row[O_ORI + 1], row[O_ORI + 2], row[O_ORI + 3],
+                            row[O_TILT])
+    return ex, ey, row[O_ANG + 2]
+
+
+@jit_inline
+def put_platform(out, o, ns, frames, cov, row, which, values, tmp8, tmpf):
     """
     Write message ``which`` of the state ``row`` (the simulator's output vector).
 
-    ORIENTATION, ERROR: geometry_msgs/QuaternionStamped, (x, y, z, w) from the core's
-    (w, x, y, z): the one place the component order changes.  TILT: Vector3Stamped of the
-    error angles.  ``frame`` the frame id of these; IMU (frame ``child``, the platform) and
-    TF (``frame`` -> ``child``) as :func:`put_imu` and :func:`put_tf`; cov the Imu's three
-    covariance diagonals.  ``values``: scratch of IMU_VALUES floats.
+    ORIENTATION (platform relative to ENU, frame ``frames[FRAME_ENU]``) and ERROR (the
+    platform relative to its ideal, frame ``frames[FRAME_IDEAL]``): geometry_msgs/
+    QuaternionStamped, (x, y, z, w) from the core's (w, x, y, z): the one place the component
+    order changes.  TILT: Vector3Stamped of the error angles (on the ideal axes,
+    ``frames[FRAME_IDEAL]``); TILT_ENU: of :func:`tilt_enu` (``frames[FRAME_ENU]``).  IMU
+    (``frames[FRAME_PLATFORM]``) and TF (ENU -> platform) as :func:`put_imu` and
+    :func:`put_tf`; cov the Imu's three covariance diagonals.  ``values``: scratch of
+    IMU_VALUES floats.
     """
+    enu, child, ideal = frames[FRAME_ENU], frames[FRAME_PLATFORM], frames[FRAME_IDEAL]
     if which == IMU:
         return put_imu(out, o, ns, child, cov, row, values, tmp8, tmpf)
     if which == TF:
-        return put_tf(out, o, ns, frame, child, row, values, tmp8, tmpf)
+        return put_tf(out, o, ns, enu, child, row, values, tmp8, tmpf)
     if which == TILT:
         for j in range(3):
             values[j] = row[O_ANG + j]
-        return put_stamped(out, o, ns, frame, values, 3, tmp8, tmpf)
+        return put_stamped(out, o, ns, ideal, values, 3, tmp8, tmpf)
+    if which == TILT_ENU:
+        values[0], values[1], values[2] = tilt_enu(row)
+        return put_stamped(out, o, ns, enu, values, 3, tmp8, tmpf)
     base = O_ORI if which == ORIENTATION else O_ERR
     values[0], values[1], values[2], values[3] = (row[base + 1], row[base + 2], row[base + 3],
                                                   row[base])
-    return put_stamped(out, o, ns, frame, values, 4, tmp8, tmpf)
+    return put_stamped(out, o, ns, enu if which == ORIENTATION else ideal, values, 4, tmp8,
+                       tmpf)
 
 
 @jit
-def encode_platform(frame, child, cov, ns, row, which, out):
+def encode_platform(frames, cov, ns, row, which, out):
     """Write message ``which`` of one state into ``out``; returns its length."""
     tmp8 = np.empty(8, dtype=np.uint8)
     values = np.empty(IMU_VALUES)
-    return put_platform(out, 0, ns, frame, child, cov, row, which, values, tmp8,
+    return put_platform(out, 0, ns, frames, cov, row, which, values, tmp8,
                         tmp8.view(np.float64))
+
+
+def platform_frames(frame_id: str, platform_frame_id: str, ideal_frame_id: str) -> tuple:
+    """Return the ``frames`` of :func:`put_platform` (FRAME_ENU, FRAME_PLATFORM, FRAME_IDEAL)."""
+    return (frame_array(frame_id), frame_array(platform_frame_id),
+            frame_array(ideal_frame_id))
 
 
 class PlatformEncoder:
     """
     The messages of a state as CDR bytes (the node's path; the replay builds the same bytes).
 
-    ``frame_id``: the frame of the Stamped outputs and TF's parent (ENU); ``platform_frame_id``
-    the Imu's frame and TF's child; ``covariances``: the Imu's orientation, angular velocity
-    and linear acceleration covariance diagonals (rad², (rad/s)², (m/s²)²; -1: not provided).
+    ``frame_id``: ENU, the frame of the orientation and of tilt_enu, TF's parent;
+    ``platform_frame_id`` the Imu's frame and TF's child; ``ideal_frame_id`` the ideal
+    platform's axes, the frame of the tilt and the parent of the error (whose child is the
+    platform); ``covariances``: the Imu's orientation, angular velocity and linear
+    acceleration covariance diagonals (rad², (rad/s)², (m/s²)²; -1: not provided).
     ``encode(which, ns, row)`` returns the bytes of message ``which`` (ORIENTATION, ERROR,
-    TILT, IMU, TF) of the state ``row`` stamped ``ns``.
+    TILT, IMU, TILT_ENU, TF) of the state ``row`` stamped ``ns``.
     """
 
     def __init__(self, frame_id: str, platform_frame_id: str = 'platform',
-                 covariances=(0.0, 0.0, 0.0)):
-        self.frame = np.frombuffer(frame_id.encode(), dtype=np.uint8)
-        self.child = np.frombuffer(platform_frame_id.encode(), dtype=np.uint8)
+                 covariances=(0.0, 0.0, 0.0), ideal_frame_id: str = 'platform_ideal'):
+        self.frames = platform_frames(frame_id, platform_frame_id, ideal_frame_id)
         self.cov = np.array(covariances, dtype=np.float64)
-        size = max(message_size(w, len(self.frame), len(self.child)) for w in range(TF + 1))
-        self._buf = np.empty(size, dtype=np.uint8)
+        lens = [len(f) for f in self.frames]
+        self._buf = np.empty(max(message_size(w, lens) for w in range(TF + 1)), dtype=np.uint8)
 
     def encode(self, which: int, ns: int, row: np.ndarray) -> bytes:
         """Return the CDR bytes of one message."""
-        n = encode_platform(self.frame, self.child, self.cov, ns, row, which, self._buf)
+        n = encode_platform(self.frames, self.cov, ns, row, which, self._buf)
         return self._buf[:n].tobytes()

@@ -17,13 +17,14 @@ from __future__ import annotations
 
 from typing import Callable
 
-from gyro_platform.bag.cdr import (BAD_QUATERNION, CORRUPT, decode_at, DECODED, FOREIGN,
-                                   IMU_VALUES, NAVSATFIX, NO_ROTATION, put_platform, put_u32,
-                                   put_u64, STAMPED_VECTOR, u16, u64)
+from gyro_platform.bag.cdr import (ANY_FRAME, BAD_QUATERNION, CORRUPT, decode_at, DECODED,
+                                   FOREIGN, IMU_VALUES, NAVSATFIX, NO_ROTATION, put_platform,
+                                   put_u32, put_u64, STAMPED_VECTOR, u16, u64, WRONG_FRAME)
 from gyro_platform.bag.data_section import (MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA,
                                             parse_channel, parse_schema, Records)
 from gyro_platform.bag.errors import BagReadError, channel_redeclared
-from gyro_platform.core.gate import ACCELERATION, BAD_ORIENTATION, FIX, OTHER, VELOCITY
+from gyro_platform.core.gate import (ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX, OTHER,
+                                     VELOCITY)
 from gyro_platform.core.kernel.jit import jit, jit_inline
 import numpy as np
 
@@ -35,8 +36,8 @@ MAX_CHANNELS = 65536
 
 # =========================================================================== decoding
 @jit
-def decode_records(buf, op, off, length, count, chan_kind, chan_layout, rot, ev_rec, ev_chan,
-                   ev_log, ev_kind, ev_ns, ev_vals, ev_status):
+def decode_records(buf, op, off, length, count, chan_kind, chan_layout, rot, frames, ev_rec,
+                   ev_chan, ev_log, ev_kind, ev_ns, ev_vals, ev_status):
     """
     Turn the Message records among records [0, count) into events; return their count.
 
@@ -45,7 +46,9 @@ def decode_records(buf, op, off, length, count, chan_kind, chan_layout, rot, ev_
     odom frame's heading rotation (ODOMETRY).  Per event: the record index, channel, log
     time, kind, and for the gate's inputs the stamp and the values with the decode status.  A
     Message record too short for its header is CORRUPT; an Odometry with a bad orientation
-    becomes a BAD_ORIENTATION event (values: the quaternion's norm), for the gate to count.
+    becomes a BAD_ORIENTATION event (values: the quaternion's norm), a velocity or
+    acceleration in a frame not ``frames`` allows (:func:`gyro_platform.bag.cdr.input_frames`)
+    a BAD_FRAME event, for the gate to count.
     """
     tmp8 = np.empty(8, dtype=np.uint8)
     tmpf = tmp8.view(np.float64)
@@ -68,9 +71,11 @@ def decode_records(buf, op, off, length, count, chan_kind, chan_layout, rot, ev_
         ev_chan[n], ev_log[n], ev_kind[n], ev_status[n] = cid, u64(buf, o + 15), kind, DECODED
         if kind != OTHER:
             st, ns, x, y, z = decode_at(buf, o + MESSAGE_HEAD, length[r] - 22,
-                                        chan_layout[cid], rot, tmp8, tmpf)
+                                        chan_layout[cid], rot, frames, tmp8, tmpf)
             if st == BAD_QUATERNION:
                 st, ev_kind[n] = DECODED, BAD_ORIENTATION
+            elif st == WRONG_FRAME:
+                st, ev_kind[n] = DECODED, BAD_FRAME
             ev_status[n], ev_ns[n] = st, ns
             ev_vals[n, 0], ev_vals[n, 1], ev_vals[n, 2] = x, y, z
         n += 1
@@ -102,6 +107,9 @@ class ChunkDecoder:
     rot
         (cos, sin) of the odom frame's heading (:func:`gyro_platform.bag.cdr.heading_rotation`)
         for an ODOMETRY layout.
+    frames
+        The frames the inputs may name (:func:`gyro_platform.bag.cdr.input_frames`; default:
+        any).
 
     ``topic_of`` maps channel ids to topics; ``unknown_channel`` counts messages whose
     channel was never declared (not copied), ``undecodable`` counts per topic the gate inputs
@@ -111,9 +119,10 @@ class ChunkDecoder:
     """
 
     def __init__(self, kinds: dict[str, tuple[int, int]], fallback: dict[int, Callable],
-                 file: str, rot: np.ndarray = NO_ROTATION):
+                 file: str, rot: np.ndarray = NO_ROTATION, frames=ANY_FRAME):
         self.kinds = kinds
         self.rot = np.asarray(rot, dtype=np.float64)
+        self.frames = frames
         self.fallback = fallback
         self.file = file
         self.chan_kind = np.full(MAX_CHANNELS, SKIP, dtype=np.int8)
@@ -159,7 +168,8 @@ class ChunkDecoder:
         declared = self.chan_kind != SKIP
         self.unknown_channel += self._undeclared(buf, op, off, length, declared)
         ev.count = decode_records(buf, op, off, length, records.count, self.chan_kind,
-                                  self.chan_layout, self.rot, ev.rec, ev.chan, ev.log, ev.kind,
+                                  self.chan_layout, self.rot, self.frames, ev.rec, ev.chan,
+                                  ev.log, ev.kind,
                                   ev.ns, ev.vals, ev.status)
         for i in np.flatnonzero(ev.status[:ev.count] != DECODED):
             self._fix_up(ev, int(i), records.data)
@@ -185,6 +195,8 @@ class ChunkDecoder:
                 ev.status[i] = DECODED
                 if status == BAD_QUATERNION:
                     ev.kind[i] = BAD_ORIENTATION
+                elif status == WRONG_FRAME:
+                    ev.kind[i] = BAD_FRAME
                 return
         ev.status[i] = CORRUPT
         topic = self.topic_of.get(int(ev.chan[i]), '?')
@@ -215,15 +227,15 @@ def _note(idx_chan, idx_log, idx_off, m, channel, log_time, offset):
 
 @jit
 def build_chunk(buf, off, length, ev_rec, ev_chan, ev_log, n_events, chan_out, st_event,
-                st_ns, st_out, n_states, out_channels, frame, child, cov, out, idx_chan,
-                idx_log, idx_off):
+                st_ns, st_out, n_states, out_channels, frames, cov, out, idx_chan, idx_log,
+                idx_off):
     """
     Build the output chunk's records in ``out``; return (bytes, message count).
 
     Event i (input record ev_rec[i]) is copied when chan_out[ev_chan[i]] >= 0 (its channel
     in the output); then come the messages of the states with st_event == i on
-    out_channels[which] (-1: not written; which as :func:`put_platform`, with its frame,
-    child and cov), log time = the stamp; states with st_event == n_events come last.  idx_*
+    out_channels[which] (-1: not written; which as :func:`put_platform`, with its frames
+    and cov), log time = the stamp; states with st_event == n_events come last.  idx_*
     get each message's channel, log time and offset.
     """
     tmp8 = np.empty(8, dtype=np.uint8)
@@ -252,8 +264,8 @@ def build_chunk(buf, off, length, ev_rec, ev_chan, ev_log, n_events, chan_out, s
                     continue
                 m = _note(idx_chan, idx_log, idx_off, m, cid, ns, o)
                 start = put_message_head(out, o, cid, ns, 0)
-                end = put_platform(out, start, ns, frame, child, cov, st_out[k], which, values,
-                                   tmp8, tmpf)
+                end = put_platform(out, start, ns, frames, cov, st_out[k], which, values, tmp8,
+                                   tmpf)
                 put_u64(out, o + 1, 22 + end - start)
                 o = end
             k += 1

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from typing import Callable
 
-from gyro_platform.bag.cdr import (BAD_QUATERNION, decode, DECODED, NAVSATFIX, ODOMETRY,
-                                   STAMPED_VECTOR, TWIST_WITH_COVARIANCE)
+from gyro_platform.bag.cdr import (ANY_FRAME, BAD_QUATERNION, decode, DECODED, NAVSATFIX,
+                                   ODOMETRY, STAMPED_VECTOR, TWIST_WITH_COVARIANCE, WRONG_FRAME)
 from gyro_platform.bag.schemas import message_class, SchemaError, split_type
 from gyro_platform.core.gate import ACCELERATION, FIX, VELOCITY
 from gyro_platform.topics import (ACCELERATION_TYPE, FIX_TYPE, ODOMETRY_TYPE,
@@ -53,12 +53,13 @@ def accepted_types(kind: int) -> str:
     return names[0] if len(names) == 1 else ', '.join(names[:-1]) + ' or ' + names[-1]
 
 
-def foreign_decoder(msg_type: str, layout: int,
-                    rot: np.ndarray) -> Callable[[bytes], tuple | None]:
+def foreign_decoder(msg_type: str, layout: int, rot: np.ndarray,
+                    frames=ANY_FRAME) -> Callable[[bytes], tuple | None]:
     """
     Make ``decode(data) -> (status, stamp ns, x, y, z)`` or None, for foreign CDR payloads.
 
-    ``status`` is DECODED or BAD_QUATERNION (an Odometry whose orientation is unusable);
+    ``status`` is DECODED, BAD_QUATERNION (an Odometry whose orientation is unusable) or
+    WRONG_FRAME (a frame_id ``frames`` does not allow: :func:`gyro_platform.bag.cdr.input_frames`);
     None when rclpy cannot read the payload either (or the type is not installed).  rclpy is
     imported on the first call.
     """
@@ -73,8 +74,8 @@ def foreign_decoder(msg_type: str, layout: int,
             native = state['write'](state['read'](data, state['cls']))
         except Exception:  # noqa: BLE001 - rclpy raises bare RuntimeError-likes; SchemaError
             return None
-        status, ns, x, y, z = decode(np.frombuffer(native, dtype=np.uint8), layout, rot)
-        if status not in (DECODED, BAD_QUATERNION):
+        status, ns, x, y, z = decode(np.frombuffer(native, dtype=np.uint8), layout, rot, frames)
+        if status not in (DECODED, BAD_QUATERNION, WRONG_FRAME):
             return None
         return status, ns, x, y, z
     return decode_foreign

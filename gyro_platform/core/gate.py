@@ -24,7 +24,10 @@ limits are the GATE_PARAMETERS of :mod:`gyro_platform.core.parameters`):
 * a velocity that came as an Odometry whose pose orientation is not finite or not a unit
   quaternion (event kind BAD_ORIENTATION, decoded so by :mod:`gyro_platform.bag.cdr`; its
   value the quaternion's norm) is rejected (``rejected_orientation``) after the stamp check,
-  like a non-finite velocity: nothing else changes.
+  like a non-finite velocity: nothing else changes;
+* a velocity or acceleration whose header names a frame its numbers cannot be in (event kind
+  BAD_FRAME, decoded so by :mod:`gyro_platform.bag.cdr`): rejected (``rejected_frame``) after
+  the stamp check, nothing else changes.
 
 Pairing: an acceleration pairs with the velocity of the same stamp.  Once any acceleration has
 been seen, a velocity is held until its acceleration arrives, or released unpaired (counted)
@@ -62,8 +65,9 @@ from gyro_platform.core.systems import build_system
 import numpy as np
 
 # event kinds; FIX values are (latitude, longitude, NavSatStatus.status); BAD_ORIENTATION: a
-# velocity message (Odometry) whose orientation is unusable, values (its norm, 0, 0)
-OTHER, VELOCITY, ACCELERATION, FIX, BAD_ORIENTATION = 0, 1, 2, 3, 4
+# velocity message (Odometry) whose orientation is unusable, values (its norm, 0, 0); BAD_FRAME:
+# a velocity or acceleration in a frame the decoder does not take, values (0, 0, 0)
+OTHER, VELOCITY, ACCELERATION, FIX, BAD_ORIENTATION, BAD_FRAME = 0, 1, 2, 3, 4, 5
 STATUS_NO_FIX = -1            # sensor_msgs/NavSatStatus.STATUS_NO_FIX: the fix is ignored
 NS_PER_S = 1_000_000_000
 ACCEL_BUFFER = 64             # accelerations waiting for their velocity
@@ -74,20 +78,20 @@ QUATERNION_TOLERANCE = 1e-3
 COUNTERS = ('accepted', 'rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
             'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'rejected_kinematics',
             'gaps', 'resets', 'unpaired', 'late_acceleration', 'unmatched_acceleration',
-            'no_fix', 'rejected_stamp', 'rejected_orientation')
+            'no_fix', 'rejected_stamp', 'rejected_orientation', 'rejected_frame')
 (K_ACCEPTED, K_NONFINITE, K_SPEED, K_ACCELERATION, K_BACKWARDS, K_DUPLICATE, K_FIX,
  K_KINEMATICS, K_GAPS, K_RESETS, K_UNPAIRED, K_LATE, K_UNMATCHED, K_NO_FIX,
- K_STAMP, K_ORIENTATION) = range(16)
+ K_STAMP, K_ORIENTATION, K_FRAME) = range(17)
 STEP_WINDOW = 64     # the recent velocity steps the coarse nominal interval comes from
 REJECTIONS = ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
               'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'rejected_kinematics',
-              'rejected_stamp', 'rejected_orientation')
+              'rejected_stamp', 'rejected_orientation', 'rejected_frame')
 
 # ---- why the last message was refused (or the simulation restarted): G_WHY codes
 (WHY_NONE, WHY_NONFINITE_VELOCITY, WHY_NONFINITE_ACCELERATION, WHY_SPEED,
  WHY_ACCELERATION) = range(5)
 WHY_BACKWARDS, WHY_DUPLICATE, WHY_FIX, WHY_KINEMATICS, WHY_LOOP, WHY_JUMP = range(5, 11)
-WHY_STAMP, WHY_ORIENTATION = 11, 12
+WHY_STAMP, WHY_ORIENTATION, WHY_FRAME = 11, 12, 13
 
 # ---- integer state
 (G_HAS_LAST, G_LAST_NS, G_PAIRING, G_PENDING, G_P_NS, G_P_RESET, G_HAS_FIX, G_N_ACC,
@@ -264,11 +268,14 @@ def run_events(cfg_vec, mem, gi, gf, kind, ns, vals, count, final, st_event, st_
         s = ns[i]
         x, y, z = vals[i, 0], vals[i, 1], vals[i, 2]
         if s < 0 and (kd == VELOCITY or kd == ACCELERATION or kd == FIX
-                      or kd == BAD_ORIENTATION):
+                      or kd == BAD_ORIENTATION or kd == BAD_FRAME):
             _refuse(gi, gf, K_STAMP, WHY_STAMP, s, s / 1e9)    # before 1970: no bag holds it
             continue
         if kd == BAD_ORIENTATION:
             _refuse(gi, gf, K_ORIENTATION, WHY_ORIENTATION, s, x)
+            continue
+        if kd == BAD_FRAME:
+            _refuse(gi, gf, K_FRAME, WHY_FRAME, s, 0.0)
             continue
         if kd == VELOCITY:
             if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
@@ -509,6 +516,8 @@ class Gate:
             WHY_STAMP: f'stamp {value:.9g} s is before 1970 (negative): no bag can hold it',
             WHY_ORIENTATION: f'odometry: pose orientation has norm {value:.9g}, not a unit '
                              f'quaternion within {QUATERNION_TOLERANCE:g} (or not finite)',
+            WHY_FRAME: 'velocity or acceleration: header.frame_id is not the frame the node '
+                       'takes (frame_id, or odom_frame_id for an Odometry) nor empty',
             WHY_FIX: f'fix: latitude {value!r} is not finite degrees within '
                      f'+/-{LATITUDE_LIMIT_DEG} (or the longitude is not finite)',
             WHY_LOOP: f'time jumped back {value:.6g} s (> reset_threshold '

@@ -5,10 +5,12 @@ Plain functions of numbers (testable without ROS); the node logs the lines with 
 
 * start: the system and trihedron, the input topics with their types, the outputs, and what
   it waits for;
-* status: the input rate over the period, accepted and rejected samples, the current tilt
-  (or what it is waiting for);
-* shutdown: samples received and accepted, rejections by reason, gaps, resets, the samples
-  estimated lost before the node, and the bag with what reached its disk.
+* status: the input rate over the period, accepted, rejected and missing samples (lost
+  before the node, estimated from the stamps), the current tilt (or what it is waiting for,
+  naming a publisher of the wrong type and the parameter to set);
+* shutdown: samples received, accepted, rejected and missing, rejections by reason, gaps,
+  resets, and the bag with what reached its disk;
+* once, the defaults that change the physics (:func:`assumption_lines`).
 """
 from __future__ import annotations
 
@@ -28,15 +30,47 @@ def start_lines(system: str, trihedron: str, inputs: list[tuple[str, str]],
     return lines
 
 
+def assumption_lines(values: dict) -> dict[str, str]:
+    """Return the lines saying a default that changes the physics, by what it stands for."""
+    return {
+        'position': ('no base/fix before the first sample: the position starts at '
+                     f"initial_latitude {values['initial_latitude']:g} deg, initial_longitude "
+                     f"{values['initial_longitude']:g} deg and is dead-reckoned from the "
+                     'velocity'),
+        'odometry_heading': (f"odometry_heading {values['odometry_heading']:g} deg: the odom "
+                             "frame's x axis is taken to point "
+                             + ('east' if values['odometry_heading'] == 0 else
+                                f"{values['odometry_heading']:g} deg counter-clockwise from "
+                                'east')
+                             + ' (REP 105 only says odom is world-fixed; set '
+                             'odometry_heading to its true heading)'),
+    }
+
+
+def wrong_type_line(topic: str, offered: list[str], expected: str,
+                    parameter: str | None) -> str:
+    """Return a line naming an input's publishers of another type and the parameter to set."""
+    from gyro_platform.topics import VELOCITY_INPUTS
+    text = (f"{topic} has a publisher of {', '.join(offered)}, the node subscribes "
+            f'{expected}: it cannot match')
+    fits = [name for name, t in VELOCITY_INPUTS.items() if t in offered]
+    if parameter and fits:
+        return text + f'; set {parameter}:={fits[0]}'
+    return text + (f' ({parameter} takes ' + ', '.join(VELOCITY_INPUTS) + ')' if parameter
+                   else '')
+
+
 def status_line(period_s: float, received: int, publishers: int, counters: dict,
-                tilt: float | None) -> str:
+                tilt: float | None, wrong_type: str | None = None) -> str:
     """Return one status line: the period's input rate, the counts, the current tilt."""
     if counters.get('accepted', 0) == 0:
         who = 'no publisher yet' if publishers == 0 else f'{publishers} publisher(s)'
+        if wrong_type and publishers == 0:
+            who = wrong_type
         return f'waiting for the first sample ({who}, {received} message(s) received)'
     rejected = sum(counters.get(k, 0) for k in REJECTIONS)
     text = (f'{received / period_s:.1f} Hz in, {counters["accepted"]} accepted, '
-            f'{rejected} rejected')
+            f'{rejected} rejected, {counters.get("missing_estimated", 0)} missing')
     if counters.get('resets'):
         text += f', {counters["resets"]} reset(s)'
     return text + ('' if tilt is None else f'; tilt {angle_text(tilt)}')
@@ -45,13 +79,16 @@ def status_line(period_s: float, received: int, publishers: int, counters: dict,
 def summary_lines(received: int, counters: dict, recording: str | None,
                   recorded: int = 0, dropped: int = 0) -> list[str]:
     """Return the lines of the shutdown summary."""
-    lines = [f'{received} velocity message(s) received, {counters.get("accepted", 0)} '
-             'sample(s) simulated']
+    rejected = sum(counters.get(k, 0) for k in REJECTIONS)
+    lines = [f'{received} velocity message(s) received: {counters.get("accepted", 0)} '
+             f'accepted (simulated), {rejected} rejected, '
+             f'{counters.get("missing_estimated", 0)} missing (lost before the node, from the '
+             'stamps)']
     bad = {k: counters[k] for k in REJECTIONS if counters.get(k)}
     if bad:
         lines.append('rejected: ' + ', '.join(f'{k}={v}' for k, v in bad.items()))
     events = {k: counters[k] for k in ('gaps', 'resets', 'unpaired', 'late_acceleration',
-                                       'unmatched_acceleration', 'no_fix', 'missing_estimated')
+                                       'unmatched_acceleration', 'no_fix')
               if counters.get(k)}
     if events:
         lines.append(', '.join(f'{k}={v}' for k, v in events.items()))

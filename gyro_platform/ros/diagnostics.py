@@ -7,8 +7,9 @@ The node's /diagnostics status: counters in, one DiagnosticStatus with a level a
 
 Levels
 ------
-ERROR  the recording failed, the simulator refused a sample, or the quaternion norm error
-       exceeds :data:`NORM_ERROR_LIMIT`;
+ERROR  the recording failed, the simulator refused a sample, a state was not finite (its
+       outputs withheld; this stays), or the quaternion norm error exceeds
+       :data:`NORM_ERROR_LIMIT`;
 WARN   no base/velocity in the last period, or samples were rejected, gaps seen, samples
        missing between the stamps or the simulation reset during the last period;
 OK     otherwise.
@@ -33,6 +34,7 @@ REJECTION_REASONS = {
     'rejected_kinematics': 'the simulator cannot take it (see last_rejection)',
     'rejected_stamp': 'stamp before 1970',
     'rejected_orientation': 'odometry orientation not a unit quaternion',
+    'rejected_frame': 'header.frame_id not frame_id (odom_frame_id for odometry) nor empty',
 }
 assert tuple(REJECTION_REASONS) == REJECTIONS
 
@@ -65,6 +67,9 @@ class DiagnosticsSnapshot:
     recording_error: str | None = None
     recorded: int = 0
     record_dropped: int = 0
+    withheld: int = 0                   # states not published: a non-finite number
+    withheld_why: str | None = None
+    wrong_type: str | None = None       # an input's publisher of another type, worded
     extra: dict = field(default_factory=dict)
 
     def delta(self, key: str) -> int:
@@ -86,12 +91,16 @@ def assess(s: DiagnosticsSnapshot) -> tuple[int, str]:
     """(level, message): DiagnosticStatus.OK/WARN/ERROR as int and one human sentence."""
     if s.recording_error:
         return DiagnosticStatus.ERROR[0], s.recording_error + ' (still simulating and publishing)'
+    if s.withheld_why:
+        return DiagnosticStatus.ERROR[0], s.withheld_why
     if s.step_errors > s.step_errors_previous:
         return DiagnosticStatus.ERROR[0], f'simulator refused a sample: {s.last_step_error}'
     if s.norm_error is not None and s.norm_error > NORM_ERROR_LIMIT:
         return (DiagnosticStatus.ERROR[0],
                 f'quaternion norm error {s.norm_error:.2e} above {NORM_ERROR_LIMIT:g}')
     if s.received_total == 0:
+        if s.wrong_type:
+            return DiagnosticStatus.ERROR[0], s.wrong_type
         if s.extra.get('velocity_publishers', 1) == 0:
             return DiagnosticStatus.WARN[0], 'waiting for a publisher on base/velocity'
         return DiagnosticStatus.WARN[0], 'waiting for the first base/velocity sample'
@@ -130,9 +139,11 @@ def to_message(s: DiagnosticsSnapshot, stamp) -> DiagnosticArray:
     rejected_nonfinite, rejected_speed, rejected_acceleration, rejected_backwards,
     rejected_duplicate, rejected_fix, rejected_kinematics, gaps, resets, unpaired,
     late_acceleration, unmatched_acceleration, no_fix, rejected_stamp, rejected_orientation,
+    rejected_frame,
     missing_estimated: the samples lost before the node, from the stamps), rejected_total,
     published, step_errors, integration_step_s, substeps, quaternion_norm_error,
-    last_sample_time_s, last_rejection, and, when recording, bag_path, recorded,
+    last_sample_time_s, last_rejection, withheld (states not published: not finite), and,
+    when recording, bag_path, recorded,
     record_dropped; then ``extra`` (the node adds
     velocity_publishers, acceleration_publishers, fix_publishers: writers matched by its
     subscriptions).
@@ -146,7 +157,7 @@ def to_message(s: DiagnosticsSnapshot, stamp) -> DiagnosticArray:
               ('step_errors', s.step_errors), ('integration_step_s', s.integration_step_s),
               ('substeps', s.substeps), ('quaternion_norm_error', s.norm_error),
               ('last_sample_time_s', s.last_sample_time_s),
-              ('last_rejection', s.last_rejection)]
+              ('last_rejection', s.last_rejection), ('withheld', s.withheld)]
     if s.recording_path is not None:
         pairs += [('bag_path', s.recording_path), ('recorded', s.recorded),
                   ('record_dropped', s.record_dropped)]

@@ -7,25 +7,35 @@ message bytes -> gate -> message bytes.  Inputs are taken raw and decoded by the
 kernels the replay uses; outputs are published as the CDR bytes the replay writes, so a
 recording of the node and a replay of its inputs hold the same bytes.
 
-Subscriptions (relative names, sensor-data QoS: best effort, volatile, depth ``input_depth``)
+Subscriptions (relative names, volatile, keep last ``input_depth``, best effort or reliable as
+``input_reliability`` says)
     ``base/velocity`` of the type ``velocity_input`` says: TwistStamped or
     TwistWithCovarianceStamped (ENU), or nav_msgs/Odometry (its twist rotated into ENU by
     the pose orientation and ``odometry_heading``; see :mod:`gyro_platform.bag.cdr`);
     ``base/acceleration`` AccelStamped (optional), ``base/fix`` NavSatFix (optional; fixes
-    with status NO_FIX are ignored, UNKNOWN used).
+    with status NO_FIX are ignored, UNKNOWN used).  A velocity or acceleration whose
+    header.frame_id is neither empty nor ``frame_id`` (``odom_frame_id`` for an Odometry) is
+    rejected (``rejected_frame``).
 Publications (reliable, depth 10), one of each per accepted velocity sample, carrying that
 sample's own stamp
-    ``platform/orientation`` and ``platform/error`` QuaternionStamped, ``platform/tilt``
-    Vector3Stamped (all in ``frame_id``), ``platform/imu`` sensor_msgs/Imu (REP 145, in
-    ``platform_frame_id``: what gyros and accelerometers on the platform read), each built
-    only while someone subscribes or the node records; and ``/diagnostics`` DiagnosticArray
-    every ``diagnostics_period`` s of steady (wall) time, so it keeps ticking under
+    ``platform/orientation`` QuaternionStamped (platform relative to ``frame_id``, ENU),
+    ``platform/error`` QuaternionStamped (the platform relative to its ideal: the rotation
+    of the transform ``ideal_frame_id`` -> ``platform_frame_id``), ``platform/tilt``
+    Vector3Stamped (error angles on the ideal axes, ``ideal_frame_id``),
+    ``platform/tilt_enu`` Vector3Stamped (the tilt about east and north, ``frame_id``),
+    ``platform/imu`` sensor_msgs/Imu (REP 145, in ``platform_frame_id``: what gyros and
+    accelerometers on the platform read), each built only while someone subscribes or the
+    node records, never with a non-finite number (a non-finite state is withheld, said once
+    and kept ERROR in /diagnostics); and ``/diagnostics`` DiagnosticArray every
+    ``diagnostics_period`` s of steady (wall) time, so it keeps ticking under
     ``use_sim_time`` when /clock stops.
 Recording (``record: true``)
     every input message as received and every output, log time = the node clock (sim time
     under ``use_sim_time``), and with ``record_tf`` a ``/tf`` TFMessage per sample (which the
     node cannot publish: no tf2_msgs type support on these registries); flushed every
-    second; a recording failure is an ERROR in /diagnostics but never stops the simulation.
+    second.  A bag path that cannot be created stops the node at start (one line, exit 2);
+    a failure later (disk full) is an ERROR in /diagnostics that stays, the simulation goes
+    on, and the node exits 1.
 """
 from __future__ import annotations
 
@@ -35,20 +45,23 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, Vector3Stamped
-from gyro_platform.bag.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN, heading_rotation,
-                                   PlatformEncoder, STAMPED_VECTOR, TF)
+from gyro_platform.bag.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN, frame_id_of,
+                                   heading_rotation, input_frames, PlatformEncoder,
+                                   STAMPED_VECTOR, TF, WRONG_FRAME)
 from gyro_platform.bag.inputs import foreign_decoder, INPUT_LAYOUTS
 from gyro_platform.bag.schemas import full_definition, message_class
-from gyro_platform.config import (core_params, gate_values, imu_covariances, NODE_BY_NAME,
-                                  NODE_NAME, NODE_PARAMETERS)
-from gyro_platform.core.gate import ACCELERATION, BAD_ORIENTATION, FIX, Gate, VELOCITY
+from gyro_platform.config import (core_params, gate_values, imu_covariances, input_frame_names,
+                                  NODE_BY_NAME, NODE_NAME, NODE_PARAMETERS)
+from gyro_platform.core.gate import ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX, Gate, VELOCITY
 from gyro_platform.core.instrument_errors import Applied, applied, mean_applied
-from gyro_platform.core.kernel.layout import C_ERRORS, O_H, O_N, O_NORM, O_TILT, OUT_SIZE
+from gyro_platform.core.kernel.layout import (C_ERRORS, O_ANG, O_F, O_H, O_N, O_NORM, O_ORI,
+                                              O_TILT, O_W, OUT_SIZE)
 from gyro_platform.core.parameters import ParameterError
-from gyro_platform.ros.console import start_lines, status_line, summary_lines
+from gyro_platform.ros.console import (assumption_lines, start_lines, status_line,
+                                       summary_lines, wrong_type_line)
 from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
 from gyro_platform.ros.params import declare_node_parameters, unknown_overrides
-from gyro_platform.ros.process import run_process, spin
+from gyro_platform.ros.process import EXIT_FAILURE, run_process, say, spin
 from gyro_platform.ros.recording import NodeRecording
 from gyro_platform.ros.usage import non_ros_args, parser as usage_parser
 from gyro_platform.topics import (ACCELERATION_TOPIC, ACCELERATION_TYPE, DIAGNOSTICS_TOPIC,
@@ -59,6 +72,7 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
@@ -69,13 +83,23 @@ OUTPUT_QOS_PROFILE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=OUTPUT_QO
                                 durability=DurabilityPolicy.VOLATILE)
 FLUSH_PERIOD_S = 1.0
 LOG_THROTTLE_S = 2.0
-_PLATFORM_CLASSES = (QuaternionStamped, QuaternionStamped, Vector3Stamped, Imu)
+_PLATFORM_CLASSES = (QuaternionStamped, QuaternionStamped, Vector3Stamped, Imu, Vector3Stamped)
+# the slots of the output vector the messages carry: checked finite before any is built
+_PUBLISHED_SLOTS = np.r_[O_ORI:O_ANG + 3, O_W:O_F + 3]
+_RELIABILITY = {'best_effort': ReliabilityPolicy.BEST_EFFORT,
+                'reliable': ReliabilityPolicy.RELIABLE}
+_FRAMES = ('frame_id', 'platform_frame_id', 'ideal_frame_id')
 
 
-def input_qos(depth: int) -> QoSProfile:
-    """Sensor-data QoS (best effort, volatile, keep last) with the given history depth."""
+def input_qos(depth: int, reliability: str = 'best_effort') -> QoSProfile:
+    """
+    Sensor-data QoS (volatile, keep last) with the given history depth and reliability.
+
+    'best_effort' (sensor data, the default) matches every publisher; 'reliable' loses
+    nothing a reliable publisher sends, but does not match a best-effort publisher.
+    """
     p = qos_profile_sensor_data
-    return QoSProfile(history=p.history, depth=int(depth), reliability=p.reliability,
+    return QoSProfile(history=p.history, depth=int(depth), reliability=_RELIABILITY[reliability],
                       durability=p.durability)
 
 
@@ -91,9 +115,10 @@ class GyroPlatformNode(Node):
         self.uses_events_executor = bool(events_executor or self.values['use_events_executor'])
         self.gate = Gate(core_params(self.values), gate_values(self.values))
         _warm_up(core_params(self.values), gate_values(self.values))
-        self.frame_id = self.values['frame_id']
-        self.platform_frame_id = self.values['platform_frame_id']
+        for name in _FRAMES:
+            setattr(self, name, self.values[name])
         self.encoder = self._encoder()
+        self.frames = input_frames(*input_frame_names(self.values))
         self.record_tf = self.values['record_tf']
         # base/velocity: the type velocity_input names; each input: (layout, rclpy fallback)
         self.velocity_type = VELOCITY_INPUTS[self.values['velocity_input']]
@@ -102,7 +127,10 @@ class GyroPlatformNode(Node):
         self._decoding = {}
         for kind, msg_type in types.items():
             layout = INPUT_LAYOUTS[kind][msg_type]
-            self._decoding[kind] = (layout, foreign_decoder(msg_type, layout, self.rot))
+            self._decoding[kind] = (layout, foreign_decoder(msg_type, layout, self.rot,
+                                                            self.frames))
+        self._expected_types = {kind: (msg_type, 'velocity_input' if kind == VELOCITY else None)
+                                for kind, msg_type in types.items()}
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         # Subscriber counts kept by the matched events: no middleware call per message.
@@ -115,7 +143,7 @@ class GyroPlatformNode(Node):
         self._platform_names = [pub.topic_name for pub in self.platform_publishers]
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                                      OUTPUT_QOS_PROFILE)
-        in_qos = input_qos(self.values['input_depth'])
+        in_qos = input_qos(self.values['input_depth'], self.values['input_reliability'])
         self.sub_velocity = self.create_subscription(
             message_class(self.velocity_type), VELOCITY_TOPIC, self._on_velocity, in_qos,
             raw=True)
@@ -134,6 +162,12 @@ class GyroPlatformNode(Node):
         self.last_step_error: str | None = None
         self.last_row: np.ndarray | None = None
         self.last_stamp_ns: int | None = None
+        self.withheld = 0                        # states not published: not finite
+        self.withheld_why: str | None = None
+        self._wrong_frames: set = set()          # (topic, frame) pairs told
+        self._wrong_types_told: set = set()
+        self._fix_seen = False
+        self._dead_reckoning_told = False
         self._events_seen = 0
         self._rejected_seen = 0
         self._resets_seen = 0
@@ -143,6 +177,9 @@ class GyroPlatformNode(Node):
                            'applied': applied(self.gate.memory)}
 
         self.recording = self._open_recording(in_qos) if self.values['record'] else None
+        self.assumed: dict[str, str] = {}        # defaults that changed the physics: said once
+        if self.values['velocity_input'] == 'odometry':
+            self._assume('odometry_heading', assumption_lines(self.values)['odometry_heading'])
         # Timers on the steady clock tick under use_sim_time too.  Both executors fire them on
         # the executor's thread, so diagnostics and bag flushes never race the input callbacks.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -166,6 +203,15 @@ class GyroPlatformNode(Node):
                 + ([TF_TOPIC + ' (in the bag)'] if self.recording and self.record_tf else []),
                 None if self.recording is None else self.recording.path):
             self.get_logger().info(line)
+        enu, odom = input_frame_names(self.values)
+        self.get_logger().info(
+            'input frames: ' + (f"velocity and acceleration in '{enu}' or unnamed"
+                                if enu != '*' else 'any (input_frame_id *)')
+            + (f", odometry in '{odom}' or unnamed" if self.values['velocity_input'] == 'odometry'
+               else '')
+            + f"; {self.values['input_reliability'].replace('_', ' ')} QoS")
+        for line in self.assumed.values():
+            self.get_logger().warning(line)
 
     # ------------------------------------------------------------------ set-up helpers
     def _open_recording(self, in_qos: QoSProfile) -> NodeRecording:
@@ -181,10 +227,16 @@ class GyroPlatformNode(Node):
             topics.append((TF_TOPIC, TF_TYPE, OUTPUT_QOS_PROFILE,
                            full_definition(TF_TYPE, TF_MSG_TEXT)))
         recording = NodeRecording(self.values['bag_path'], topics)
-        self._recording_failure_told = recording.error is not None
-        if recording.error:
-            self.get_logger().error(recording.error + '; simulating and publishing without it')
+        if recording.error:     # the user asked for a recording: do not run without it
+            raise ParameterError('bag_path', recording.error)
+        self._recording_failure_told = False
         return recording
+
+    def _assume(self, key: str, line: str) -> None:
+        """Note a default that changes the physics: logged once, kept in the bag's metadata."""
+        self.assumed[key] = line
+        if self.recording is not None:
+            self.recording.note_assumptions(self.assumed)
 
     def _on_matched(self, which: int):
         def matched(info) -> None:
@@ -193,20 +245,25 @@ class GyroPlatformNode(Node):
 
     def _encoder(self) -> PlatformEncoder:
         return PlatformEncoder(self.frame_id, self.platform_frame_id,
-                               imu_covariances(self.values))
+                               imu_covariances(self.values), self.ideal_frame_id)
 
     def _on_set_parameters(self, params) -> SetParametersResult:
-        frames = ('frame_id', 'platform_frame_id')
         for p in params:
-            if p.name in frames:
+            if p.name in _FRAMES:
                 try:
                     NODE_BY_NAME[p.name].check(p.value)
                 except ParameterError as err:
                     return SetParametersResult(successful=False, reason=str(err))
         for p in params:
-            if p.name in frames:
+            if p.name in _FRAMES:
                 setattr(self, p.name, p.value)
                 self.encoder = self._encoder()
+                if p.name == 'frame_id' and not self.values['input_frame_id']:  # inputs follow
+                    self.frames = input_frames(p.value, self.values['odom_frame_id'])
+                    for kind, (layout, _) in list(self._decoding.items()):
+                        msg_type = self._expected_types[kind][0]
+                        self._decoding[kind] = (layout, foreign_decoder(
+                            msg_type, layout, self.rot, self.frames))
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
@@ -221,17 +278,23 @@ class GyroPlatformNode(Node):
         self._take(ACCELERATION, data)
 
     def _on_fix(self, data: bytes) -> None:
+        self._fix_seen = True
         self._take(FIX, data)
 
     def _take(self, kind: int, data: bytes) -> None:
         if self.recording is not None:
             self._record(self._input_names[kind], data)
         layout, foreign = self._decoding[kind]
-        status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout, self.rot)
+        status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout, self.rot,
+                                     self.frames)
         if status == FOREIGN:
             status, ns, x, y, z = foreign(data) or (status, ns, x, y, z)
         if status == BAD_QUATERNION:    # an Odometry with an unusable orientation: the gate
             kind = BAD_ORIENTATION      # counts it (rejected_orientation)
+            status = DECODED
+        elif status == WRONG_FRAME:     # a frame the numbers cannot be in: rejected_frame
+            self._tell_wrong_frame(kind, data)
+            kind = BAD_FRAME
             status = DECODED
         if status != DECODED:
             self.undecodable += 1
@@ -252,9 +315,37 @@ class GyroPlatformNode(Node):
             self._log_input_problems()
         for k in range(released.count):
             self._publish(int(released.ns[k]), released.rows[k])
+        if released.count and not self._fix_seen and not self._dead_reckoning_told:
+            self._dead_reckoning_told = True
+            line = assumption_lines(self.values)['position']
+            self._assume('position', line)
+            self.get_logger().warning(line)
+
+    def _tell_wrong_frame(self, kind: int, data: bytes) -> None:
+        """Say once per (topic, frame) which frame was refused and which the node takes."""
+        topic = self._input_names[kind]
+        frame = frame_id_of(data) if data[:4] == b'\x00\x01\x00\x00' else '?'
+        if (topic, frame) in self._wrong_frames:
+            return
+        self._wrong_frames.add((topic, frame))
+        odometry = kind == VELOCITY and self.values['velocity_input'] == 'odometry'
+        name = 'odom_frame_id' if odometry else (
+            'input_frame_id' if self.values['input_frame_id'] else 'frame_id')
+        want = self.values['odom_frame_id'] if odometry else (
+            self.values['input_frame_id'] or self.frame_id)
+        fix = f'odom_frame_id:={frame}' if odometry else f'input_frame_id:={frame}'
+        self.get_logger().error(
+            f"{topic}: header.frame_id '{frame}' is not {name} '{want}' (nor empty): its "
+            'numbers are in a frame the node does not take as '
+            + ('the odom frame' if odometry else 'ENU')
+            + f'; rejected (rejected_frame). Publish in {want}, or set {fix} if that frame '
+            'is ' + ('it' if odometry else 'ENU-aligned (a GNSS antenna frame, say)'))
 
     # ------------------------------------------------------------------ outputs
     def _publish(self, ns: int, row: np.ndarray) -> None:
+        if not np.isfinite(row[_PUBLISHED_SLOTS]).all():
+            self._withhold(ns)
+            return
         recording = self.recording is not None
         for which, pub in enumerate(self.platform_publishers):
             if recording or self._readers[which]:
@@ -266,6 +357,15 @@ class GyroPlatformNode(Node):
             self._record(TF_TOPIC, self.encoder.encode(TF, ns, row))
         self.published += 1
         self.last_row, self.last_stamp_ns = row.copy(), ns
+
+    def _withhold(self, ns: int) -> None:
+        """Withhold a state with a non-finite number: published nowhere, ERROR in /diagnostics."""
+        self.withheld += 1
+        if self.withheld_why is None:
+            self.withheld_why = (f'non-finite state at the sample stamped {ns / 1e9:.9f} s: '
+                                 'outputs withheld from then on (check the instrument error '
+                                 'parameters, e.g. drift_rate)')
+            self.get_logger().error(self.withheld_why)
 
     def _log_input_problems(self) -> None:
         gate = self.gate
@@ -309,6 +409,8 @@ class GyroPlatformNode(Node):
             recording_error=None if rec is None else rec.error,
             recorded=0 if rec is None else rec.on_disk,
             record_dropped=0 if rec is None else rec.dropped,
+            withheld=self.withheld, withheld_why=self.withheld_why,
+            wrong_type=self._wrong_type_text(),
             extra={'undecodable': self.undecodable,
                    'velocity_publishers': self.sub_velocity.get_publisher_count(),
                    'acceleration_publishers': self.sub_acceleration.get_publisher_count(),
@@ -321,9 +423,25 @@ class GyroPlatformNode(Node):
                            'applied': now_applied}
         return snap
 
+    def _wrong_type_text(self) -> str | None:
+        """Return a line naming an input's publisher of another type and the parameter to set."""
+        if self.received:
+            return None
+        for kind, (msg_type, parameter) in self._expected_types.items():
+            topic = self._input_names[kind]
+            others = sorted({info.topic_type for info in self.get_publishers_info_by_topic(topic)
+                             if info.topic_type != msg_type})
+            if others:
+                return wrong_type_line(topic, others, msg_type, parameter)
+        return None
+
     def _publish_diagnostics(self) -> None:
         rec = self.recording
-        msg = to_message(self.snapshot(), self.get_clock().now().to_msg())
+        snap = self.snapshot()
+        if snap.wrong_type and snap.wrong_type not in self._wrong_types_told:
+            self._wrong_types_told.add(snap.wrong_type)
+            self.get_logger().error(snap.wrong_type)
+        msg = to_message(snap, self.get_clock().now().to_msg())
         self.pub_diagnostics.publish(msg)
         if rec is not None:
             self._record(self.pub_diagnostics.topic_name, msg)
@@ -339,21 +457,35 @@ class GyroPlatformNode(Node):
         tilt = None if self.last_row is None else float(self.last_row[O_TILT])
         self.get_logger().info(status_line(
             max(now - then, 1e-9), self.received - received,
-            self.sub_velocity.get_publisher_count(), self.gate.counters, tilt))
+            self.sub_velocity.get_publisher_count(), self.gate.counters, tilt,
+            self._wrong_type_text()))
 
-    def close(self) -> None:
-        """Finalise the recording and log the summary (idempotent); on every way out."""
-        if self._closed:
-            return
-        self._closed = True
+    def close(self) -> int:
+        """
+        Finalise the recording and log the summary (idempotent); on every way out.
+
+        Returns the exit status: EXIT_FAILURE when the recording failed (what was asked for
+        is not all there), else 0.
+        """
         rec = self.recording
+        failed = rec is not None and rec.failed
+        if self._closed:
+            return EXIT_FAILURE if failed else 0
+        self._closed = True
         if rec is not None:
             rec.close()
-        for line in summary_lines(self.received, self.gate.counters,
-                                  None if rec is None else rec.path,
-                                  0 if rec is None else rec.on_disk,
-                                  0 if rec is None else rec.dropped):
-            self.get_logger().info(line)
+            failed = rec.failed
+        lines = summary_lines(self.received, self.gate.counters,
+                              None if rec is None else rec.path,
+                              0 if rec is None else rec.on_disk,
+                              0 if rec is None else rec.dropped)
+        if self.withheld:
+            lines.append(f'{self.withheld} state(s) withheld: {self.withheld_why}')
+        if failed:
+            lines.append(f'{rec.error}: the recording is incomplete (exit status 1)')
+        for line in lines:
+            say(self, 'error' if failed and line is lines[-1] else 'info', line)
+        return EXIT_FAILURE if failed else 0
 
 
 def _warm_up(params: dict, limits: dict) -> None:
@@ -366,7 +498,7 @@ def _warm_up(params: dict, limits: dict) -> None:
     gate = Gate(params, limits)
     for k in range(3):  # moving east at 1 m/s: every trihedron is defined
         gate.push(VELOCITY, k * 10_000_000, 1.0, 0.0, 0.0)
-    decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR)
+    decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR, frames=input_frames('enu', 'odom'))
     for which in range(TF + 1):
         PlatformEncoder('enu').encode(which, 0, np.zeros(OUT_SIZE))
 
@@ -392,10 +524,12 @@ def _body(args: list[str]) -> int:
     node = GyroPlatformNode(events_executor=options.events_executor)
     try:
         spin(node, node.uses_events_executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass                        # Ctrl-C, SIGTERM: the normal end
     finally:
-        node.close()
+        status = node.close()       # 1 when the recording failed on the way
         node.destroy_node()
-    return 0
+    return status
 
 
 def _ground_truth(now: Applied, before: Applied) -> dict:

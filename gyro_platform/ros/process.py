@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 from typing import Callable, Sequence
 
 from gyro_platform.config import check_params_file
@@ -74,6 +75,23 @@ def spin(node, use_events_executor: bool = False) -> None:
         # its entities, and destroying the node under it can crash the process at exit.
         executor.remove_node(node)
         executor.shutdown(timeout_sec=1.0)
+
+
+def say(node, level: str, line: str) -> None:
+    """
+    Log ``line`` at ``level`` ('info', 'warning', 'error'), or print it once ROS is down.
+
+    With the node's logger while its context is up; once it is gone (Ctrl-C, SIGTERM) on
+    stderr as rclpy's console does.
+
+    After the shutdown rclpy's loggers still try /rosout and print "Failed to publish log
+    message to rosout" beside each line: the shutdown summaries go through here.
+    """
+    if node.context.ok():
+        getattr(node.get_logger(), level)(line)
+    else:
+        print(f'[{level.upper().replace("WARNING", "WARN")}] [{time.time():.9f}] '
+              f'[{node.get_logger().name}]: {line}', file=sys.stderr, flush=True)
 
 
 def _late_signal(signum, _frame) -> None:

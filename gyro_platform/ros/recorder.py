@@ -13,15 +13,20 @@ most about ``flush_period`` s is lost (``gyro-platform bag repair`` rebuilds the
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 
 from gyro_platform.bag.schemas import message_class, SchemaError
 from gyro_platform.bag.writer import BagExistsError, BagWriteError, BagWriter
-from gyro_platform.ros.process import run_process, spin
+from gyro_platform.ros.process import run_process, say, spin
 from gyro_platform.ros.usage import HelpRow, non_ros_args, parser as usage_parser
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.validate_full_topic_name import validate_full_topic_name
+
+FLUSH_PERIOD_RANGE = (0.01, 3600.0)     # s: rclpy timers take neither <= 0 nor huge periods
 
 
 # What the recorder declares (Recorder.__init__), for --help and the README's table.
@@ -31,7 +36,8 @@ RECORDER_PARAMETERS = (
     HelpRow('bag_path', 'str', '', '-', 'a string',
             "Bag folder to create (must not exist) when no -o is given; '' = "
             'bags/recording_<YYYYmmdd-HHMMSS> under the working directory.'),
-    HelpRow('flush_period', 'float', 0.5, 's', 'a float > 0',
+    HelpRow('flush_period', 'float', 0.5, 's',
+            f'a finite float in [{FLUSH_PERIOD_RANGE[0]:g}, {FLUSH_PERIOD_RANGE[1]:g}]',
             'Flush the bag this often (and look for topics that have no publisher yet): '
             'after a SIGKILL at most this much is lost.'),
 )
@@ -70,8 +76,8 @@ class Recorder(Node):
             time.strftime('bags/recording_%Y%m%d-%H%M%S')
         if not topics:
             raise ValueError('no topics to record: give -t TOPIC or the topics parameter')
-        self.wanted = [t if t.startswith('/') else '/' + t for t in topics]
-        period = float(self.get_parameter('flush_period').value)
+        self.wanted = [checked_topic(t) for t in topics]
+        period = checked_flush_period(self.get_parameter('flush_period').value)
         self.writer = BagWriter(bag_path, flush_period_s=period)
         self._subs = {}
         self._reported_failure = False
@@ -112,15 +118,46 @@ class Recorder(Node):
             self._reported_failure = True
             self.get_logger().error(f'{self.writer.error} ({self.writer.dropped} dropped)')
 
+    def never_seen(self) -> list[str]:
+        """Return the requested topics that never appeared in the graph (misspelt?)."""
+        return [t for t in self.wanted if t not in self._subs]
+
     def close(self) -> None:
-        """Finalize the bag and log what was stored."""
+        """Finalize the bag and log what was stored, and what never appeared."""
         self.writer.close()
+        missing = self.never_seen()
+        if missing:
+            say(self, 'warning', f"never appeared, nothing recorded: {', '.join(missing)} (no "
+                'publisher was seen on it: misspelt, or in another namespace?)')
         if self.writer.failed:
-            self.get_logger().error(f'{self.writer.error}; {self.writer.dropped} messages '
-                                    'dropped')
+            say(self, 'error', f'{self.writer.error}; {self.writer.dropped} messages dropped')
         else:
-            self.get_logger().info(f'bag closed: {self.writer.written} messages in '
-                                   f'{self.writer.bag_dir}')
+            say(self, 'info', f'bag closed: {self.writer.written} messages in '
+                f'{self.writer.bag_dir}')
+
+
+def checked_topic(name: str) -> str:
+    """Return the absolute topic name; ValueError (one line) for an empty or invalid one."""
+    if not name or not name.strip('/'):
+        raise ValueError(f'invalid topic name {name!r}: empty')
+    full = name if name.startswith('/') else '/' + name
+    try:
+        validate_full_topic_name(full)
+    except InvalidTopicNameException as err:
+        why = str(err).splitlines()[0].rstrip(':').replace('Invalid topic name: ', '')
+        raise ValueError(f'invalid topic name {name!r}: {why}') from None
+    return full
+
+
+def checked_flush_period(value) -> float:
+    """Return flush_period as a float; ValueError (one line) when outside its range."""
+    low, high = FLUSH_PERIOD_RANGE
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and \
+        math.isfinite(value) and low <= value <= high
+    if not ok:
+        raise ValueError(f"invalid parameter 'flush_period': got {value!r}, allowed: a finite "
+                         f'float in [{low:g}, {high:g}] (s)')
+    return float(value)
 
 
 def build_parser():

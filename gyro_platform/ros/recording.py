@@ -6,7 +6,8 @@ A thin wrapper over :class:`gyro_platform.bag.writer.BagWriter` for the live nod
 * the bag folder is ``bag_path``, or ``bags/gyro_platform_<YYYYmmdd-HHMMSS>`` under the working
   directory when ``bag_path`` is '' (``_1``, ``_2``... appended if that name is taken);
 * a failure (cannot create the folder, it already exists, disk full, EIO) is kept in
-  :attr:`error` and shown as ERROR in /diagnostics; the node keeps simulating and publishing;
+  :attr:`error`: the node refuses to start when the bag cannot be created, and shows a later
+  failure as ERROR in /diagnostics, simulating and publishing on;
 * :meth:`close` is idempotent and safe after a failure (it writes metadata.yaml).
 """
 from __future__ import annotations
@@ -16,6 +17,10 @@ import threading
 import time
 
 from gyro_platform.bag.writer import BagWriter
+import yaml
+
+# custom_data key: the defaults the node took that change the physics (name -> the line said)
+ASSUMED_KEY = 'gyro_platform.assumed'
 
 
 def default_bag_path(cwd: str | None = None, prefix: str = 'gyro_platform') -> str:
@@ -84,6 +89,11 @@ class NodeRecording:
     def dropped(self) -> int:
         """Messages that could not be stored (after a failure)."""
         return self.writer.dropped if self.writer is not None else 0
+
+    def note_assumptions(self, assumed: dict) -> None:
+        """Keep the defaults the node took (name -> line) in metadata.yaml's custom_data."""
+        if self.writer is not None:
+            self.writer.custom_data[ASSUMED_KEY] = yaml.safe_dump(dict(assumed), sort_keys=True)
 
     def write(self, topic: str, msg, log_time_ns: int) -> None:
         """Record ``msg`` on ``topic`` at ``log_time_ns`` (node clock, ns)."""

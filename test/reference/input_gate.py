@@ -16,7 +16,8 @@ time, with stamps as int nanoseconds:
 * a fix with status NO_FIX (-1): ignored (counted); not finite or beyond the latitude limit:
   rejected;
 * a velocity message whose orientation is unusable (an Odometry the decoder refused): after the
-  stamp check, rejected (``rejected_orientation``), nothing else changes.
+  stamp check, rejected (``rejected_orientation``), nothing else changes; one in a frame the
+  decoder does not take likewise (``rejected_frame``).
 
 Pairing: an acceleration pairs with the velocity of the same stamp.  Once any acceleration has
 been seen, a velocity is held until its acceleration arrives, or until a newer velocity
@@ -35,7 +36,7 @@ ACCEL_BUFFER = 64
 COUNTER_KEYS = ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
                 'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'gaps', 'resets',
                 'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix',
-                'rejected_stamp', 'rejected_orientation')
+                'rejected_stamp', 'rejected_orientation', 'rejected_frame')
 STEP_WINDOW = 64     # the recent velocity steps the coarse nominal comes from
 
 
@@ -205,6 +206,12 @@ class InputGate:
         if ns < 0:
             return self._reject('rejected_stamp')
         return self._reject('rejected_orientation')
+
+    def bad_frame(self, ns: int) -> list[Sample]:
+        """Take a velocity or acceleration whose frame_id the decoder did not take."""
+        if ns < 0:
+            return self._reject('rejected_stamp')
+        return self._reject('rejected_frame')
 
     def fix(self, ns: int, latitude: float, longitude: float, status: int) -> list[Sample]:
         """Take a position fix in degrees; it applies to the next velocity sample released."""

@@ -37,6 +37,9 @@ class SimulationPipeline:
     def bad_orientation(self, ns):
         return self._run(self.gate.bad_orientation(ns))
 
+    def bad_frame(self, ns):
+        return self._run(self.gate.bad_frame(ns))
+
     def fix(self, ns, latitude, longitude, status):
         return self._run(self.gate.fix(ns, latitude, longitude, status))
 
