@@ -5,7 +5,9 @@ The physics core (``gyro_platform.core``) knows nothing of ROS; ROS lives in
 ``gyro_platform.ros``, bags in ``gyro_platform.bag``.  The physics as implemented, with the
 papers' equation numbers, is in docs/physics.md.
 """
-from gyro_platform.campaign import run_campaign  # noqa: F401
+# first, before the heavy imports: a Ctrl-C while a ROS executable starts is one line
+from gyro_platform.ros import early_interrupt  # noqa: F401  (installs itself)
+from gyro_platform.campaign import run_campaign  # noqa: F401, I100
 from gyro_platform.core.ensemble import EnsembleResult, simulate_ensemble  # noqa: F401
 from gyro_platform.core.errors import KinematicsError  # noqa: F401
 from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError  # noqa: F401

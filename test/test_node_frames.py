@@ -219,3 +219,42 @@ def test_diagnostics_keep_their_period_after_a_huge_stamp(launch, ros, executor)
     assert last_diagnostics(diagnostics)['resets'] == '1'
     assert node.stop() == 0, node.logs()
     ros.destroy(pub)
+
+
+def test_a_non_finite_state_is_never_published(launch, ros):
+    """
+    ins_platform with drift_rate 1e300 rad/s: the second state is NaN; nothing non-finite out.
+
+    The node publishes the first (finite) state only, goes ERROR naming the sample's stamp and
+    stays so, and says it once.  (Should the parameter table come to refuse such a drift at
+    start, the node's one-line refusal is the other honest outcome, and is checked instead.)
+    """
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
+    orientation = ros.collect(QuaternionStamped, 'platform/orientation')
+    pub = ros.publisher(TwistStamped, 'base/velocity', RELIABLE)
+    node = launch('gyro_platform_node', '--ros-args', '-p', 'diagnostics_period:=0.2',
+                  '-p', 'input_reliability:=reliable', '-p', 'system:=ins_platform',
+                  '-p', 'drift_rate:=[1.0e300, 0.0, 0.0]')
+
+    def up():
+        if node.popen.poll() is not None:
+            return 'exited'
+        v = last_diagnostics(diagnostics)
+        return v is not None and v['velocity_publishers'] == '1' and \
+            orientation.subscription.get_publisher_count() == 1
+    if wait_for(up, START_S, 'the node up') == 'exited':
+        lines = [line for line in node.stderr().splitlines() if line.strip()]
+        assert node.popen.returncode == 2 and len(lines) == 1 and 'drift_rate' in lines[0]
+        return
+    v = send_counted(pub, diagnostics, [twist(k, 'enu') for k in range(4)], 4)
+    assert v['accepted'] == '4' and v['published'] == '1' and v['withheld'] == '3', v
+    (error,) = {d.status[0].message for d in diagnostics if d.status[0].level == b'\x02'}
+    assert 'non-finite state at the sample stamped 100.010000000 s' in error
+    n = len(diagnostics)
+    wait_for(lambda: len(diagnostics) >= n + 3, RUN_S, 'more diagnostics')
+    assert all(d.status[0].level == b'\x02' for d in diagnostics[n:])
+    wait_for(lambda: len(orientation) >= 1, RUN_S, 'the first state')
+    assert len(orientation) == 1
+    assert node.stop() == 0, node.logs()
+    assert node.stderr().count('non-finite state at the sample') == 2   # said, and summed up
+    ros.destroy(pub)

@@ -1,8 +1,9 @@
 """
-The ``recorder`` refuses what it cannot do at start, and names what it never saw at close.
+Recording: the ``recorder`` refuses what it cannot do, the node tells a recording it lost.
 
 Bad parameters or topic names: one line on stderr, exit status 2, no bag created.  A topic
-that never appeared (misspelt): named when the recorder closes, beside what it recorded.
+that never appeared (misspelt): named when the recorder closes, beside what it recorded.  A
+node whose disk fills: ERROR that stays, exit status 1.
 """
 import signal
 
@@ -11,6 +12,7 @@ from geometry_msgs.msg import TwistStamped
 from gyro_platform.bag.reader import BagReader
 import pytest
 from rclpy.qos import qos_profile_sensor_data
+from test_bag_diskfull import tiny_tmpfs as small_disk  # noqa: F401  (a fixture)
 
 START_S = 60.0
 
@@ -46,4 +48,41 @@ def test_a_topic_that_never_appears_is_named_at_close(launch, ros, tmp_path):
     assert '/base/velocity' not in named[0]
     assert 'Failed to publish log message' not in logs, logs
     assert '/base/velocity' in BagReader(bag).info().topics
+    ros.destroy(pub)
+
+
+def test_node_disk_full_is_an_error_that_stays_then_exit_1(launch, ros, small_disk):  # noqa: F811
+    """
+    A node's bag on a 256 KiB tmpfs fills: ERROR from then on, publishing on, exit status 1.
+
+    Once the disk is full /diagnostics say so in every message, the node simulates and
+    publishes on, and at the end it says the recording is incomplete and exits with 1.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from geometry_msgs.msg import QuaternionStamped
+    from test_node_frames import reliable_node, twist
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
+    orientation = ros.collect(QuaternionStamped, 'platform/orientation')
+    node, pub = reliable_node(launch, ros, diagnostics, TwistStamped, '-p', 'record:=true',
+                              '-p', f'bag_path:={small_disk / "bag"}')
+
+    sent = [0]
+
+    def full():     # the index of the first ERROR, + 1 (0: none yet; send more)
+        for _ in range(200):
+            pub.publish(twist(sent[0], 'enu'))
+            sent[0] += 1
+        return next((i + 1 for i, d in enumerate(diagnostics)
+                     if d.status[0].level == DiagnosticStatus.ERROR), 0)
+    first = wait_for(full, 120.0, 'the disk to fill', poll=0.05) - 1
+    assert 'No space left on device' in diagnostics[first].status[0].message
+    n = len(diagnostics)
+    wait_for(lambda: len(diagnostics) >= n + 3, 30.0, 'more diagnostics')
+    assert all(d.status[0].level == DiagnosticStatus.ERROR for d in diagnostics[first:])
+    published = len(orientation)
+    for k in range(10):
+        pub.publish(twist(sent[0] + k, 'enu'))
+    wait_for(lambda: len(orientation) >= published + 10, 30.0, 'the node to publish on')
+    assert node.stop() == 1, node.logs()
+    assert 'the recording is incomplete (exit status 1)' in node.stderr()
     ros.destroy(pub)

@@ -46,3 +46,21 @@ def test_base_motion_exits_cleanly_on_signal(launch, ros, sig):
     velocity = ros.collect(TwistStamped, 'base/velocity')
     proc = launch('base_motion', '--ros-args', '-p', 'rate:=20.0', '-p', 'duration:=0.0')
     assert_exits_cleanly(ros, proc, velocity, sig, 'samples from base_motion')
+
+
+@pytest.mark.parametrize('delay', [0.3, 0.6, 1.0, 2.0])
+@pytest.mark.parametrize('name', ['gyro_platform_node', 'recorder'])
+def test_ctrl_c_while_starting_is_one_line_not_a_traceback(launch, name, delay):
+    """
+    SIGINT at any moment of the start (imports, kernels, ROS): exit 0, no traceback.
+
+    Whatever phase the signal meets (the delay only spreads them), the outcome is the same:
+    while importing, one line ('interrupted while starting'); later, the normal end.
+    """
+    import time
+    proc = launch(name, *(['-t', '/x'] if name == 'recorder' else []))
+    time.sleep(delay)
+    proc.popen.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=START_S) == 0, proc.logs()
+    assert 'Traceback' not in proc.stderr(), proc.logs()
+    assert 'Failed to publish log message' not in proc.stderr(), proc.logs()

@@ -521,7 +521,11 @@ def parse_args(args: list[str]) -> argparse.Namespace:
 
 def _body(args: list[str]) -> int:
     options = parse_args(args)
-    node = GyroPlatformNode(events_executor=options.events_executor)
+    try:
+        node = GyroPlatformNode(events_executor=options.events_executor)
+    except KeyboardInterrupt:       # Ctrl-C while the kernels load: one line, no traceback
+        print(f'{NODE_NAME}: interrupted while starting', file=sys.stderr)
+        return 0
     try:
         spin(node, node.uses_events_executor)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -15,6 +15,7 @@ from typing import Callable, Sequence
 
 from gyro_platform.config import check_params_file
 from gyro_platform.core.parameters import ParameterError
+from gyro_platform.ros import early_interrupt
 from gyro_platform.ros.usage import non_ros_args
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -152,6 +153,7 @@ def run_process(prog: str, body: Callable[[list[str]], int],
         except ParameterError as err:
             print(f'{prog}: invalid {err}', file=sys.stderr)
             return EXIT_PARAMETER
+    early_interrupt.restore()           # from here on Ctrl-C ends the node the normal way
     try:
         rclpy.init(args=args)
     except Exception as err:  # e.g. a malformed --ros-args section
