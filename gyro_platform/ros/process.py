@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 from typing import Callable, Sequence
 
 from gyro_platform.config import check_params_file
 from gyro_platform.core.parameters import ParameterError
+from gyro_platform.ros import early_interrupt
 from gyro_platform.ros.usage import non_ros_args
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -76,6 +78,23 @@ def spin(node, use_events_executor: bool = False) -> None:
         executor.shutdown(timeout_sec=1.0)
 
 
+def say(node, level: str, line: str) -> None:
+    """
+    Log ``line`` at ``level`` ('info', 'warning', 'error'), or print it once ROS is down.
+
+    With the node's logger while its context is up; once it is gone (Ctrl-C, SIGTERM) on
+    stderr as rclpy's console does.
+
+    After the shutdown rclpy's loggers still try /rosout and print "Failed to publish log
+    message to rosout" beside each line: the shutdown summaries go through here.
+    """
+    if node.context.ok():
+        getattr(node.get_logger(), level)(line)
+    else:
+        print(f'[{level.upper().replace("WARNING", "WARN")}] [{time.time():.9f}] '
+              f'[{node.get_logger().name}]: {line}', file=sys.stderr, flush=True)
+
+
 def _late_signal(signum, _frame) -> None:
     print(f'{signal.Signals(signum).name}: already stopping, finishing the recording first',
           file=sys.stderr, flush=True)
@@ -134,6 +153,7 @@ def run_process(prog: str, body: Callable[[list[str]], int],
         except ParameterError as err:
             print(f'{prog}: invalid {err}', file=sys.stderr)
             return EXIT_PARAMETER
+    early_interrupt.restore()           # from here on Ctrl-C ends the node the normal way
     try:
         rclpy.init(args=args)
     except Exception as err:  # e.g. a malformed --ros-args section

@@ -19,7 +19,8 @@ time, with stamps as int nanoseconds:
 * a fix with status NO_FIX (-1): ignored (counted); not finite or beyond the latitude limit:
   rejected;
 * a velocity message whose orientation is unusable (an Odometry the decoder refused): after the
-  stamp check, rejected (``rejected_orientation``), nothing else changes.
+  stamp check, rejected (``rejected_orientation``), nothing else changes; one in a frame the
+  decoder does not take likewise (``rejected_frame``).
 
 Pairing: an acceleration pairs with the velocity of the same stamp.  Once any acceleration has
 been seen, a velocity is held until its acceleration arrives, or until a newer velocity
@@ -42,7 +43,7 @@ COUNTER_KEYS = ('rejected_nonfinite', 'rejected_speed', 'rejected_acceleration',
                 'rejected_backwards', 'rejected_duplicate', 'rejected_fix', 'gaps', 'resets',
                 'unpaired', 'late_acceleration', 'unmatched_acceleration', 'no_fix',
                 'rejected_stamp', 'rejected_orientation', 'fixes', 'stale_fix',
-                'implausible_acceleration', 'vertical_motion')
+                'implausible_acceleration', 'vertical_motion', 'rejected_frame')
 STEP_WINDOW = 64     # the recent velocity steps the coarse nominal comes from
 FIX_BUFFER = 16      # fixes waiting for their sample
 GAP_FACTOR, GAP_FLOOR_NS = 1.5, 1_000_000_000
@@ -281,6 +282,12 @@ class InputGate:
             return self._reject('rejected_stamp')
         self._refused_velocity(ns)
         return self._reject('rejected_orientation')
+
+    def bad_frame(self, ns: int) -> list[Sample]:
+        """Take a velocity or acceleration whose frame_id the decoder did not take."""
+        if ns < 0:
+            return self._reject('rejected_stamp')
+        return self._reject('rejected_frame')
 
     def fix(self, ns: int, latitude: float, longitude: float, status: int) -> list[Sample]:
         """Take a position fix in degrees; it applies to the first sample at or after its stamp."""
