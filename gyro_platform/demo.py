@@ -13,7 +13,9 @@
    works from the stamps alone).  The node costs about 40 µs a
    sample; 500 a second (not 1000 at 10 Hz) leave it and base_motion enough room on a
    2-core machine that other work shares, where 1000 a second lost a few hundred samples in
-   bursts.  5 Hz is plenty for the motion:
+   bursts.  The node takes its input reliably (``input_reliability:=reliable``) from
+   base_motion's 2000-sample history (``queue_depth``): a node slowed down by other work
+   for up to 4 s catches up instead of losing samples.  5 Hz is plenty for the motion:
    the turns take 60 s, and the acceleration is published, so the cubic Hermite interpolation
    between samples is 4th-order accurate;
 3. the node is stopped with SIGINT once its /diagnostics count every sample, which
@@ -179,7 +181,11 @@ def _run_processes(config, values, bag, duration, rate, time_scale, log,
     samples = math.floor(duration * rate + 1e-9) + 1
     node = subprocess.Popen([
         _script('gyro_platform_node'), '--ros-args', '--params-file', config,
-        '-p', 'record:=true', '-p', f'bag_path:={bag}'], stdout=log, stderr=log)
+        '-p', 'record:=true', '-p', f'bag_path:={bag}',
+        # reliable input from base_motion's 2000-deep history: a busy machine slows the
+        # node down for seconds without losing samples (best effort loses them)
+        '-p', 'input_reliability:=reliable', '-p', 'input_depth:=2000'],
+        stdout=log, stderr=log)
     watch = DiagnosticsWatch()
     motion = None
     print('  starting the node and base_motion...', end='', flush=True)
@@ -188,6 +194,7 @@ def _run_processes(config, values, bag, duration, rate, time_scale, log,
             _script('base_motion'), '--ros-args', '-p', f'scenario:={SCENARIO}',
             '-p', f'rate:={rate}', '-p', f'duration:={duration}',
             '-p', f'time_scale:={time_scale}', '-p', 'wait_for_subscribers:=2',
+            '-p', 'queue_depth:=2000',
             '-p', f'start_time:={start_time!r}',
             '-p', f"initial_latitude:={values['initial_latitude']}",
             '-p', f"initial_longitude:={values['initial_longitude']}",
@@ -365,8 +372,8 @@ def loss_line(samples: int, tuned, sent_span_s: float) -> str:
              if head else '')
     return (f'demo: LOST {lost} of {samples} samples ({100.0 * lost / samples:.1f} %) before '
             f'the node{where}: {len(spans)} spans without input, '
-            f'{sum(b - a for a, b in spans):.0f} s in all, shaded in the plots (a busy '
-            'machine: the best-effort input dropped them)')
+            f'{sum(b - a for a, b in spans):.0f} s in all, shaded in the plots (the node fell '
+            'more than the 2000 samples of its reliable queue behind: a busy machine)')
 
 
 def summarise(bag: str, values: dict, samples: int,

@@ -43,7 +43,8 @@ from gyro_platform.bag.interrupt import finish_incomplete, StopSignals
 from gyro_platform.bag.reader import BagInfo, BagReader, BagReadError, file_metadata
 from gyro_platform.bag.schemas import full_definition, SchemaError
 from gyro_platform.bag.writer import (BagExistsError, ChunkWriter, DEFAULTS_KEY,
-                                      INCOMPLETE_KEY, PARAMETERS_KEY, REPAIRED_KEY)
+                                      INCOMPLETE_KEY, LOG_OFFSET_KEY, LOSSES_KEY,
+                                      PARAMETERS_KEY, REPAIRED_KEY)
 from gyro_platform.config import (core_params, gate_values, imu_covariances, input_frame_names,
                                   node_values)
 from gyro_platform.core.gate import COUNTERS, Gate, REJECTIONS
@@ -61,8 +62,6 @@ INPUT_TF_TOPIC = '/input/tf'
 # log time - stamp of the first velocity sample beyond this: another clock (sim time)
 SAME_CLOCK_NS = 60 * 1_000_000_000
 # custom_data keys: the outputs' log time offset (ns, when shifted), the samples lost and why
-LOG_OFFSET_KEY = 'gyro_platform.log_time_offset_ns'
-LOSSES_KEY = 'gyro_platform.losses'
 
 
 class ReplayInterrupted(KeyboardInterrupt):

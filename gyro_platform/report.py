@@ -38,7 +38,7 @@ from gyro_platform.bag.data_section import DataSection, MESSAGE_HEAD
 from gyro_platform.bag.inputs import foreign_decoder, input_layout
 from gyro_platform.bag.reader import BagReader, BagReadError
 from gyro_platform.bag.schemas import message_class
-from gyro_platform.bag.writer import INCOMPLETE_KEY, PARAMETERS_KEY
+from gyro_platform.bag.writer import DEFAULTS_KEY, INCOMPLETE_KEY, LOSSES_KEY, PARAMETERS_KEY
 from gyro_platform.config import load_yaml_text, NODE_BY_NAME
 from gyro_platform.core.dead_reckoning import DeadReckoner
 from gyro_platform.core.gate import ACCELERATION, FIX, REJECTIONS, STATUS_NO_FIX, VELOCITY
@@ -130,6 +130,8 @@ class Report:
     loss_summary: str = ''          # one line on what was lost ('' when nothing)
     counters: dict | None = None
     incomplete: str | None = None   # the reason, for a bag marked incomplete
+    defaults: list = field(default_factory=list)     # defaults the run assumed (metadata)
+    unsimulated: list = field(default_factory=list)  # samples that gave no state, and why
     out_dir: str | None = None
     plots: list = field(default_factory=list)
 
@@ -167,6 +169,8 @@ class Report:
             ('azimuth error, max |.|', format_angle(self.azimuth_max)),
             ('input', self.input_summary),
             ('input lost', self.loss_summary or 'none seen in the stamps'),
+            *(('default assumed', d) for d in self.defaults),
+            *(('not simulated', u) for u in self.unsimulated),
             ('base track from', self.track_source),
         ]
         if self.out_dir:
@@ -407,6 +411,8 @@ def analyse(bag: str, *, orientation_topic: str = '/platform/tilt',
     if result.period_fft_s is None or result.period_zero_crossings_s is None:
         result.period_note = period_note(result.duration_s, result.max_tilt,
                                          result.schuler_period_s)
+    result.defaults = _lines(custom.get(DEFAULTS_KEY))
+    result.unsimulated = _lines(custom.get(LOSSES_KEY))
     result.counters, source = gate_counters(custom, last_diagnostics)
     result.input_summary = input_summary(result.counters, source)
     stamps = vel_t if len(vel_t) > 1 else tilt_t
@@ -442,6 +448,11 @@ def analyse(bag: str, *, orientation_topic: str = '/platform/tilt',
                                    f"{params['initial_latitude']:g}, "
                                    f"{params['initial_longitude']:g} deg)")
     return result, series
+
+
+def _lines(text: str | None) -> list[str]:
+    """Return the non-empty lines of a metadata text (None: none)."""
+    return [line.strip() for line in (text or '').splitlines() if line.strip()]
 
 
 # labels of the topics read (ChunkDecoder's kinds are only labels with a CDR layout each)

@@ -306,3 +306,13 @@ def test_report_states_the_predicted_period_of_the_run(replayed, tmp_path):
     assert dict(r.rows())['predicted period 2π√(I1/(lm g))'] == \
         '84.39 min (5063 s) (schuler_pendulum)'
     assert r.period_fft_s == pytest.approx(r.predicted_period_s, rel=0.01)
+
+
+def test_report_says_the_defaults_the_replay_assumed(tmp_path):
+    """A bag without fixes: the replay's latitude default reaches the report's table."""
+    _rest_bag(tmp_path / 'in', 30)
+    assert main(['replay', str(tmp_path / 'in'), '-o', str(tmp_path / 'out'), '-q']) == 0
+    r = report(tmp_path / 'out', tmp_path / 'plots')
+    assumed = [value for name, value in r.rows() if name == 'default assumed']
+    assert any('initial_latitude' in line for line in assumed), r.table()
+    assert not [name for name, _ in r.rows() if name == 'not simulated']

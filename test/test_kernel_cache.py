@@ -7,8 +7,9 @@ from gyro_platform.core.kernel.jit import purge_stale_cache, sources_fingerprint
 def _package(root):
     pkg = root / 'pkg'
     (pkg / 'kernel' / '__pycache__').mkdir(parents=True)
-    (pkg / 'kernel' / 'step.py').write_text('x = 1\n')
-    (pkg / 'kernel' / 'batch.py').write_text('y = 2\n')
+    (pkg / 'kernel' / 'step.py').write_text('@jit\ndef x():\n    return 1\n')
+    (pkg / 'kernel' / 'batch.py').write_text('@jit\ndef y():\n    return x()\n')
+    (pkg / 'report.py').write_text('z = 3\n')
     return pkg
 
 
@@ -20,7 +21,9 @@ def test_a_changed_source_in_another_file_drops_every_cached_kernel(tmp_path):
     cached.write_bytes(b'old machine code')
     assert not purge_stale_cache(str(pkg), stamp)        # nothing changed: kept
     assert cached.exists()
-    (pkg / 'kernel' / 'step.py').write_text('x = 3\n')   # batch.py unchanged, step.py changed
+    (pkg / 'report.py').write_text('z = 4\n')            # no kernel in it: kept
+    assert not purge_stale_cache(str(pkg), stamp)
+    (pkg / 'kernel' / 'step.py').write_text('@jit\ndef x():\n    return 3\n')  # batch.py not
     assert purge_stale_cache(str(pkg), stamp)
     assert not cached.exists()
     with open(stamp) as f:

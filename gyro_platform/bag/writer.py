@@ -43,7 +43,8 @@ import yaml
 import zstandard
 
 __all__ = ['BagExistsError', 'BagFile', 'BagWriteError', 'BagWriter', 'ChunkWriter',
-           'DEFAULTS_KEY', 'INCOMPLETE_KEY', 'PARAMETERS_KEY', 'REPAIRED_KEY', 'bag_metadata',
+           'DEFAULTS_KEY', 'INCOMPLETE_KEY', 'LOG_OFFSET_KEY', 'LOSSES_KEY', 'PARAMETERS_KEY',
+           'REPAIRED_KEY', 'bag_metadata',
            'free_name', 'SchemaError', 'write_metadata_yaml']
 
 ROSBAG2_VERSION = 9
@@ -57,6 +58,10 @@ DEFAULTS_KEY = 'gyro_platform.defaults'
 # custom_data key ``bag repair`` writes: topic -> [messages kept, messages the damaged file's
 # summary counted] (YAML), for the topics that lost messages; a replay counts them as lost
 REPAIRED_KEY = 'gyro_platform.repaired'
+# custom_data keys a replay writes: the velocity samples that gave no state and why (one line
+# per cause), and the offset (ns) from the samples' stamps to the log times of our outputs
+LOSSES_KEY = 'gyro_platform.losses'
+LOG_OFFSET_KEY = 'gyro_platform.log_time_offset_ns'
 CHUNK_SIZE = 64 * 1024
 ZSTD_LEVEL = 3           # zstandard.compress's default, what mcap.Writer uses
 _CHUNK_HEAD = struct.Struct('<BQQQQI')   # opcode, length, start, end, uncompressed size, crc

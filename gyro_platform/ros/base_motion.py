@@ -19,7 +19,7 @@ except after a stall of this process (a busy machine): then at most
 because a burst of hundreds of samples overflows the transport of a best-effort subscriber
 (the node), which then loses them all; the stamps are unaffected.  ``duration`` > 0 ends the
 process after the sample at ``duration`` s of scenario time.
-QoS: reliable, depth 10 (a best-effort subscriber matches it).
+QoS: reliable, depth ``queue_depth`` (10; a best-effort subscriber matches it).
 
 ``base_motion --help`` lists every parameter (:data:`BASE_MOTION_PARAMETERS`) and exits
 without starting ROS.
@@ -78,6 +78,10 @@ BASE_MOTION_PARAMETERS: tuple[ParamSpec, ...] = (
        'they have not matched yet.', low=0.0, high=60.0, structural=True),
     _P('frame_id', 'str', 'enu', '-', 'header.frame_id of the velocity and acceleration.',
        structural=True),
+    _P('queue_depth', 'int', 10, '-',
+       'History depth of the reliable sample publishers: how many samples a slow reliable '
+       'subscriber (the node with input_reliability reliable) may fall behind before the '
+       'oldest unacknowledged ones are dropped.', low=1, high=100000, structural=True),
     dataclasses.replace(CORE_BY_NAME['earth_radius'],
                         description='Radius R of the sphere the track runs on.'),
     dataclasses.replace(CORE_BY_NAME['gravity'],
@@ -121,7 +125,7 @@ class BaseMotionNode(Node):
             self.get_logger().warning(f"unknown parameter '{name}' ignored")
         self.scenario = scenario_from_values(self.values)
         self.position = PositionSource(self.scenario)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(depth=self.values['queue_depth'], reliability=ReliabilityPolicy.RELIABLE)
         self.pub_velocity = self.create_publisher(TwistStamped, 'base/velocity', qos)
         self.pub_acceleration = (self.create_publisher(AccelStamped, 'base/acceleration', qos)
                                  if self.values['publish_acceleration'] else None)

@@ -32,12 +32,14 @@ _FINGERPRINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '__pycac
 
 
 def sources_fingerprint(package: str = _PACKAGE) -> str:
-    """Return the SHA-256 of every ``.py`` file of the package (names and contents)."""
+    """Return the SHA-256 of the package's compiled sources: the ``.py`` files with ``@jit``."""
     digest = hashlib.sha256()
     for path in sorted(glob.glob(os.path.join(package, '**', '*.py'), recursive=True)):
-        digest.update(os.path.relpath(path, package).encode())
         with open(path, 'rb') as f:
-            digest.update(f.read())
+            text = f.read()
+        if b'@jit' in text:
+            digest.update(os.path.relpath(path, package).encode())
+            digest.update(text)
     return digest.hexdigest()
 
 
