@@ -297,6 +297,11 @@ def replay(input_path: str, output_path: str, params: dict | None = None, *,
             shutil.rmtree(output + '.partial', ignore_errors=True)
             raise
         summary.account(velocity_topic, _repaired(reader))
+        if summary.counters.get('vertical_motion'):
+            summary.defaults.append(
+                f"vertical motion dropped: {summary.counters['vertical_motion']} velocity "
+                f'samples with |v_up| up to {gate.max_vertical_speed:.3g} m/s; the pivot moves '
+                'on the sphere (the up component is not used)')
         _notes_into(writer, summary)
         writer.custom_data['gyro_platform.counters'] = yaml.safe_dump(summary.counters)
         writer.close()

@@ -19,6 +19,7 @@ from conftest import RosHarness, wait_for
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import QuaternionStamped, TwistStamped, Vector3Stamped
 from gyro_platform.bag.reader import BagReader
+from gyro_platform.bag.writer import DEFAULTS_KEY
 from gyro_platform.replay import replay
 from gyro_platform.ros.diagnostics import values_of
 from gyro_platform.ros.recording import ASSUMED_KEY
@@ -194,6 +195,8 @@ def test_odometry_heading_default_is_said_and_kept_in_the_bag(launch, own, tmp_p
     assumed = yaml.safe_load(custom[ASSUMED_KEY])
     assert set(assumed) == {'odometry_heading', 'position'}
     assert 'dead-reckoned' in assumed['position']
+    # the same lines where report reads the defaults of a replay (gyro_platform.defaults)
+    assert sorted(custom[DEFAULTS_KEY].splitlines()) == sorted(assumed.values())
     ros.destroy(pub)
 
 

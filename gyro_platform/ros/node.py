@@ -172,6 +172,8 @@ class GyroPlatformNode(Node):
         self._rejected_seen = 0
         self._resets_seen = 0
         self._gaps_seen = 0
+        self._notices_seen = 0
+        self._vertical_said = False
         self._diag_prev = {'received': 0, 'counters': self.gate.counters,
                            'step_errors': 0, 'time': time.monotonic(),
                            'applied': applied(self.gate.memory)}
@@ -381,9 +383,20 @@ class GyroPlatformNode(Node):
         if c['gaps'] != self._gaps_seen:
             self._gaps_seen = c['gaps']
             self.get_logger().warning(
-                f"gap longer than max_gap {self.values['max_gap']:g} s in base/velocity; "
+                f"gap longer than {gate.gap_threshold or self.values['max_gap']:g} s "
+                "(max_gap) in base/velocity; "
                 f"bridged by interpolation ({c['gaps']} so far)",
                 throttle_duration_sec=LOG_THROTTLE_S)
+        notices = c['stale_fix'] + c['implausible_acceleration'] + c['implausible_fix']
+        if notices != self._notices_seen:
+            self._notices_seen = notices
+            self.get_logger().warning(f'{gate.last_notice} ({notices} so far)',
+                                      throttle_duration_sec=LOG_THROTTLE_S)
+        if c['vertical_motion'] and not self._vertical_said:
+            self._vertical_said = True
+            self.get_logger().warning(
+                f'vertical motion dropped: |v_up| up to {gate.max_vertical_speed:.3g} m/s in '
+                'base/velocity; the pivot moves on the sphere (the up component is not used)')
 
     # ------------------------------------------------------------------ diagnostics
     def snapshot(self) -> DiagnosticsSnapshot:

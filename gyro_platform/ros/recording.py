@@ -16,7 +16,7 @@ import os
 import threading
 import time
 
-from gyro_platform.bag.writer import BagWriter
+from gyro_platform.bag.writer import BagWriter, DEFAULTS_KEY
 import yaml
 
 # custom_data key: the defaults the node took that change the physics (name -> the line said)
@@ -94,6 +94,8 @@ class NodeRecording:
         """Keep the defaults the node took (name -> line) in metadata.yaml's custom_data."""
         if self.writer is not None:
             self.writer.custom_data[ASSUMED_KEY] = yaml.safe_dump(dict(assumed), sort_keys=True)
+            # the same lines where a replay keeps its defaults, for report
+            self.writer.custom_data[DEFAULTS_KEY] = '\n'.join(str(v) for v in assumed.values())
 
     def write(self, topic: str, msg, log_time_ns: int) -> None:
         """Record ``msg`` on ``topic`` at ``log_time_ns`` (node clock, ns)."""
