@@ -17,28 +17,41 @@ Output directory::
 
     campaign.json        inputs (parameters, base motion source and SHA-256, member columns
                          and SHA-256, batch size, envelope grid) and versions
+    manifest.json        the SHA-256 and size of every finished batch file and of the merged
+                         outputs, and the batches recomputed because their files were damaged
+    campaign.lock        the lock a running campaign holds (``fcntl.flock``), with its pid
     members.npz          the per-member inputs (initial_error, initial_error_rate,
                          override.<name>)
     batches/batch_<k>.npz  one file per finished batch: its summary rows and its envelope
-                         (and its per-sample tilt with keep_tilt), written atomically
+                         (and its per-sample tilt with keep_tilt)
     summary.csv          every member's summary (written when all batches are done)
     envelope.npz, envelope.csv   the merged envelope (mergeable form; a table of count, mean,
                          std, min, the percentiles and max per grid time)
 
-Running again with the same directory and inputs skips the finished batches; different inputs
-are refused.  A worker killed mid-batch is survived: the scheduler runs its batch again on
-another worker, with the same result.
+Every file is written atomically (a temporary file, fsync, rename, fsync of the folder), and
+the ``.npz`` files are zip archives with fixed time stamps, so the same numbers give the same
+bytes.  Running again with the same directory and inputs skips the batches whose file matches
+its checksum and recomputes the others (a damaged, missing or misplaced file: said in one line
+and recorded in the manifest), so the merged result is the same bits as an undamaged run;
+different inputs are refused, and so is a directory another campaign is running in.  A worker
+killed mid-batch is survived: the scheduler runs its batch again on another worker, with the
+same result.
 """
 from __future__ import annotations
 
 import contextlib
 from dataclasses import dataclass, field
+import errno
+import fcntl
+import hashlib
 import io
 import json
 import os
 import platform
+import sys
 import threading
 import time
+import zipfile
 
 from gyro_platform.core.campaign import (BaseMotion, batch_bounds, BatchResult, check_members,
                                          Envelope, envelope_grid, Members, PERCENTILE_ERROR,
@@ -47,7 +60,13 @@ from gyro_platform.core.parameters import validate_params
 from gyro_platform.core.scenarios import make_scenario, sample_scenario
 import numpy as np
 
-FORMAT = 1
+FORMAT = 2            # 2: manifest.json with the checksums, campaign.lock
+MANIFEST = 'manifest.json'
+LOCK = 'campaign.lock'
+# what a campaign that stopped before writing campaign.json may have left: not a foreign folder
+_LEFTOVERS = {LOCK, 'batches', 'members.npz', MANIFEST, 'campaign.json.partial',
+              'members.npz.partial', f'{MANIFEST}.partial'}
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)   # fixed zip member times: the same arrays, the same bytes
 DEFAULT_BATCH_SIZE = 256  # members: 4 member chunks of the kernel
 DEFAULT_ENVELOPE_POINTS = 200
 DEFAULT_PERCENTILES = (5.0, 25.0, 50.0, 75.0, 95.0)
@@ -56,12 +75,17 @@ BATCH_PREFIX = 'gyro-platform-batch'
 # (the workqueue threading layer aborts); with `dask worker --nthreads 1` it never waits.
 _KERNEL_LOCK = threading.Lock()
 
-__all__ = ['BaseMotion', 'CampaignMismatchError', 'CampaignResult', 'Members', 'bag_motion',
-           'load_campaign', 'local_cluster', 'run_campaign', 'scenario_motion']
+__all__ = ['BaseMotion', 'CampaignBusyError', 'CampaignMismatchError', 'CampaignResult',
+           'Members', 'bag_motion', 'load_campaign', 'local_cluster', 'run_campaign',
+           'scenario_motion']
 
 
 class CampaignMismatchError(ValueError):
     """The output directory holds a campaign with other inputs or versions."""
+
+
+class CampaignBusyError(CampaignMismatchError):
+    """Another process is running a campaign in the output directory."""
 
 
 @dataclass
@@ -73,9 +97,10 @@ class CampaignResult:
     name -> (M, ...) array (rad, s, quaternions); ``envelope``: the merged
     :class:`~gyro_platform.core.campaign.Envelope` (None without one); ``tilt`` (M, N) rad
     only with keep_tilt.  ``batches_run`` / ``batches_skipped``: batches this call ran and
-    found already finished; ``wall_s``: this call's wall time; ``batch_compute_s``: the time
-    each batch this call ran spent in :func:`run_batch` on its worker, s, and
-    ``batch_process_ids`` the process it ran in (in the order they finished).
+    found already finished; ``batches_recomputed``: batch index -> why its file was not
+    trusted (damaged, missing, misplaced), among ``batches_run``; ``wall_s``: this call's wall
+    time; ``batch_compute_s``: the time each batch this call ran spent in :func:`run_batch` on
+    its worker, s, and ``batch_process_ids`` the process it ran in (in the order they finished).
     """
 
     directory: str
@@ -88,6 +113,7 @@ class CampaignResult:
     batch_compute_s: list = field(default_factory=list)
     batch_process_ids: list = field(default_factory=list)
     tilt: np.ndarray | None = None
+    batches_recomputed: dict = field(default_factory=dict)
 
 
 def scenario_motion(name: str, duration: float, rate: float, **options) -> BaseMotion:
@@ -178,7 +204,7 @@ def run_campaign(params: dict | None, motion: BaseMotion, members: Members, outp
                  envelope_points: int | None = DEFAULT_ENVELOPE_POINTS,
                  keep_tilt: bool = False, client=None, scheduler: str | None = None,
                  workers: int | None = None, threads_per_worker: int | None = None,
-                 on_batch=None) -> CampaignResult:
+                 on_batch=None, on_notice=None) -> CampaignResult:
     """
     Run a campaign: ``members`` over ``motion``, in batches, into the directory ``output``.
 
@@ -214,6 +240,9 @@ def run_campaign(params: dict | None, motion: BaseMotion, members: Members, outp
         numba threads of each local worker (default: the cores shared evenly).
     on_batch : callable, optional
         Called as ``on_batch(done, total)`` after each batch is written.
+    on_notice : callable, optional
+        Called with a one-line text when finished batches are recomputed because their files
+        are damaged, missing or misplaced (default: printed to stderr as a warning).
 
     Raises
     ------
@@ -221,6 +250,8 @@ def run_campaign(params: dict | None, motion: BaseMotion, members: Members, outp
         For a bad member, before any batch is sent (the message names its index).
     CampaignMismatchError
         ``output`` holds a campaign with other inputs or versions.
+    CampaignBusyError
+        Another process is running a campaign in ``output`` (the message names its pid).
     ValueError
         Inconsistent arguments or base motion.
 
@@ -238,48 +269,73 @@ def run_campaign(params: dict | None, motion: BaseMotion, members: Members, outp
               'batch_size': int(batch_size),
               'envelope_grid': None if grid is None else grid.tolist(),
               'keep_tilt': bool(keep_tilt)}
-    _prepare_directory(output, inputs, members)
-    todo = [k for k in range(len(bounds)) if not os.path.exists(_batch_path(output, k))]
-    compute, pids = [], []
-
-    def finished(k: int, result: BatchResult, seconds: float, pid: int) -> None:
-        _write_batch(output, k, result)
-        compute.append(seconds)
-        pids.append(pid)
-        if on_batch is not None:
-            on_batch(len(bounds) - len(todo) + len(compute), len(bounds))
-
-    if todo and client is None and scheduler is None and not workers:
+    with _locked(output) as lock:
+        try:
+            _prepare_directory(output, inputs, members)
+        except BaseException:
+            lock.discard_if_unused()
+            raise
+        manifest = _read_manifest(output)
+        verdicts = _verify_batches(output, bounds, manifest)
+        todo = [k for k, why in enumerate(verdicts) if why is not None]
+        damaged = {k: verdicts[k] for k in todo if verdicts[k] != _NOT_RUN}
+        if damaged:
+            (on_notice or _warn)(_damage_notice(output, damaged, len(bounds)))
+            manifest['recomputed'].append({'time': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
+                                           'batches': {str(k): v for k, v in damaged.items()}})
         for k in todo:
-            a, b = bounds[k]
-            finished(k, *_batch_task(base, motion, members.rows(a, b), a, grid, keep_tilt))
-    elif todo:
-        with _client(client, scheduler, workers, threads_per_worker) as dask_client:
-            _run_on_cluster(dask_client, base, motion, members, bounds, todo, grid,
-                            keep_tilt, finished)
-    result = load_campaign(output)
-    result.batches_run, result.batches_skipped = len(todo), len(bounds) - len(todo)
-    result.batch_compute_s, result.batch_process_ids = compute, pids
-    if not os.path.exists(os.path.join(output, 'summary.csv')) or todo:
-        _write_outputs(output, result, members)
+            manifest['batches'].pop(str(k), None)
+        compute, pids = [], []
+
+        def finished(k: int, result: BatchResult, seconds: float, pid: int) -> None:
+            manifest['batches'][str(k)] = _write_batch(output, k, result)
+            _write_manifest(output, manifest)   # after the batch: a listed file is whole
+            compute.append(seconds)
+            pids.append(pid)
+            if on_batch is not None:
+                on_batch(len(bounds) - len(todo) + len(compute), len(bounds))
+
+        if todo and client is None and scheduler is None and not workers:
+            for k in todo:
+                a, b = bounds[k]
+                finished(k, *_batch_task(base, motion, members.rows(a, b), a, grid, keep_tilt))
+        elif todo:
+            with _client(client, scheduler, workers, threads_per_worker) as dask_client:
+                _run_on_cluster(dask_client, base, motion, members, bounds, todo, grid,
+                                keep_tilt, finished)
+        result = load_campaign(output)
+        result.batches_run, result.batches_skipped = len(todo), len(bounds) - len(todo)
+        result.batch_compute_s, result.batch_process_ids = compute, pids
+        result.batches_recomputed = damaged
+        if todo or not _outputs_intact(output, manifest):
+            manifest['outputs'] = _write_outputs(output, result, members)
+            _write_manifest(output, manifest)
     result.wall_s = time.perf_counter() - start_time
     return result
 
 
 def load_campaign(output: str) -> CampaignResult:
     """Read a campaign directory's finished batches back, merged in member order."""
-    with open(os.path.join(output, 'campaign.json'), encoding='utf-8') as f:
-        meta = json.load(f)
+    meta = _read_meta(output)
     count, size = meta['inputs']['members']['count'], meta['inputs']['batch_size']
     bounds = batch_bounds(count, size)
-    missing = [k for k in range(len(bounds)) if not os.path.exists(_batch_path(output, k))]
+    verdicts = _verify_batches(output, bounds, _read_manifest(output))
+    missing = [k for k, why in enumerate(verdicts) if why in (_NOT_RUN, _MISSING)]
     if missing:
         raise ValueError(f'{output}: {len(missing)} of {len(bounds)} batches not finished '
                          f'(first: {missing[0]}); run the campaign again to finish it')
+    damaged = {k: why for k, why in enumerate(verdicts) if why is not None}
+    if damaged:   # not missing: damaged or misplaced
+        raise ValueError(_damage_notice(output, damaged, len(bounds), 'not trusted')
+                         + '; run the campaign again to recompute them')
     summary = {name: np.zeros((count,) + shape) for name, shape in SUMMARY_FIELDS}
     envelope, tilt = None, None
     for k, (a, b) in enumerate(bounds):
         with np.load(_batch_path(output, k)) as batch:
+            if (int(batch['start']), int(batch['stop'])) != (a, b):
+                raise ValueError(f'{_batch_path(output, k)} holds members {int(batch["start"])}'
+                                 f' to {int(batch["stop"])}, not {a} to {b}; its manifest '
+                                 'entry is wrong: run the campaign again in a new directory')
             for name, _ in SUMMARY_FIELDS:
                 summary[name][a:b] = batch[name]
             if 'envelope.count' in batch:
@@ -418,13 +474,28 @@ def _jsonable(value):
                                  else str(o)))
 
 
+def _read_meta(output: str) -> dict:
+    """Return campaign.json of ``output`` (CampaignMismatchError if it does not read)."""
+    path = os.path.join(output, 'campaign.json')
+    try:
+        with open(path, encoding='utf-8') as f:
+            meta = json.load(f)
+        meta['inputs']['members']['count'], meta['inputs']['batch_size']
+        return meta
+    except FileNotFoundError:
+        raise
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as err:
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise CampaignMismatchError(f'{path} does not read as a campaign ({reason}); choose '
+                                    'another directory') from None
+
+
 def _prepare_directory(output: str, inputs: dict, members: Members) -> None:
     """Create the campaign directory, or check that it holds this very campaign."""
     meta_path = os.path.join(output, 'campaign.json')
     inputs, found = _jsonable(inputs), _jsonable(versions())
     if os.path.exists(meta_path):
-        with open(meta_path, encoding='utf-8') as f:
-            meta = json.load(f)
+        meta = _read_meta(output)
         for what, ours, theirs in (('inputs', inputs, meta.get('inputs')),
                                    ('versions', found, meta.get('versions'))):
             if ours != theirs:
@@ -434,23 +505,86 @@ def _prepare_directory(output: str, inputs: dict, members: Members) -> None:
                     f'{output} holds a campaign with other {what} ({", ".join(keys)}); '
                     'choose another directory')
         return
-    if os.path.lexists(output) and not os.path.isdir(output):
-        raise CampaignMismatchError(f'{output} exists and is not a directory; choose another '
-                                    'output')
-    if os.path.isdir(output) and os.listdir(output):
+    batches = os.path.join(output, 'batches')
+    if set(os.listdir(output)) - _LEFTOVERS or (os.path.isdir(batches) and os.listdir(batches)):
         raise CampaignMismatchError(f'{output} exists and is not a campaign directory; choose '
                                     'another one')
-    os.makedirs(os.path.join(output, 'batches'), exist_ok=True)
-    with open(os.path.join(output, 'members.npz'), 'wb') as f:
-        np.savez(f, **members.columns())
+    os.makedirs(batches, exist_ok=True)
+    _atomic_write(os.path.join(output, 'members.npz'), _npz_bytes(members.columns()))
     meta = {'format': FORMAT, 'created': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
             'inputs': inputs, 'versions': found, 'scheduler_versions': _dask_versions(),
             'percentile_error': PERCENTILE_ERROR}
-    _atomic_write(meta_path, json.dumps(meta, indent=1).encode())
+    _atomic_write(os.path.join(output, MANIFEST), _manifest_bytes(_empty_manifest()))
+    _atomic_write(meta_path, json.dumps(meta, indent=1).encode())   # last: now it is one
+
+
+class _Lock:
+    """The exclusive lock of a campaign directory (see :func:`_locked`)."""
+
+    def __init__(self, output: str, fd: int, created: bool):
+        self.output, self.fd, self.created = output, fd, created
+
+    def discard_if_unused(self) -> None:
+        """Remove the lock file (and the folder if made here) when no campaign got started."""
+        if os.path.exists(os.path.join(self.output, 'campaign.json')):
+            return
+        with contextlib.suppress(OSError):
+            os.unlink(os.path.join(self.output, LOCK))
+            if self.created:
+                os.rmdir(self.output)
+
+
+@contextlib.contextmanager
+def _locked(output: str):
+    """
+    Hold the exclusive lock of ``output`` (created if needed) for a campaign's run.
+
+    ``fcntl.flock`` on ``campaign.lock``, released by the kernel when the process ends however
+    it ends; the file holds the holder's pid for the message of the one refused.
+    """
+    if os.path.lexists(output) and not os.path.isdir(output):
+        raise CampaignMismatchError(f'{output} exists and is not a directory; choose another '
+                                    'output')
+    created = not os.path.lexists(output)
+    os.makedirs(output, exist_ok=True)
+    path = os.path.join(output, LOCK)
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            holder = (os.pread(fd, 32, 0).decode('ascii', 'replace').split() or ['unknown'])[0]
+            os.close(fd)
+            if err.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise
+            raise CampaignBusyError(f'{output} is in use by another campaign (pid {holder}); '
+                                    'wait for it to end or choose another directory') from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)   # the holder we waited for removed this file: lock the new one
+    pid = f'{os.getpid()}\n'.encode()
+    os.pwrite(fd, pid, 0)   # then cut: a reader never sees an empty file
+    os.ftruncate(fd, len(pid))
+    try:
+        yield _Lock(output, fd, created)
+    finally:
+        os.close(fd)
 
 
 def _batch_path(output: str, k: int) -> str:
     return os.path.join(output, 'batches', f'batch_{k:06d}.npz')
+
+
+def _fsync_dir(path: str) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _atomic_write(path: str, data: bytes) -> None:
@@ -461,9 +595,123 @@ def _atomic_write(path: str, data: bytes) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(partial, path)
+    _fsync_dir(os.path.dirname(path) or '.')   # the rename itself survives a power cut
 
 
-def _write_batch(output: str, k: int, result: BatchResult) -> None:
+def _npz_bytes(arrays: dict) -> bytes:
+    """Return ``arrays`` as a compressed ``.npz`` whose bytes depend on the arrays only."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, 'w', zipfile.ZIP_DEFLATED) as archive:
+        for name, value in arrays.items():
+            info = zipfile.ZipInfo(f'{name}.npy', date_time=_ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(info, 'w', force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
+    return buffer.getvalue()
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _file_entry(path: str) -> dict | None:
+    """Return the checksum entry of the file at ``path`` (None if it cannot be read)."""
+    digest, size = hashlib.sha256(), 0
+    try:
+        with open(path, 'rb') as f:
+            for block in iter(lambda: f.read(1 << 20), b''):
+                digest.update(block)
+                size += len(block)
+    except OSError:
+        return None
+    return {'sha256': digest.hexdigest(), 'bytes': size}
+
+
+def _empty_manifest() -> dict:
+    return {'format': FORMAT, 'batches': {}, 'outputs': {}, 'recomputed': []}
+
+
+def _manifest_bytes(manifest: dict) -> bytes:
+    return json.dumps(manifest, indent=1, sort_keys=True).encode()
+
+
+def _read_manifest(output: str) -> dict:
+    """Return the manifest; an empty one if it is missing or does not read (all unverified)."""
+    try:
+        with open(os.path.join(output, MANIFEST), encoding='utf-8') as f:
+            manifest = json.load(f)
+        if not (isinstance(manifest.get('batches'), dict)
+                and isinstance(manifest.get('outputs'), dict)
+                and isinstance(manifest.get('recomputed'), list)):
+            raise ValueError('not a manifest')
+        return manifest
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError):
+        return _empty_manifest()
+
+
+def _write_manifest(output: str, manifest: dict) -> None:
+    _atomic_write(os.path.join(output, MANIFEST), _manifest_bytes(manifest))
+
+
+_NOT_RUN = 'not run'
+_MISSING = 'missing'
+
+
+def _verify_batches(output: str, bounds: list, manifest: dict) -> list:
+    """
+    Per batch: None when its file matches its manifest entry, else why not.
+
+    ``_NOT_RUN`` for a batch with neither file nor entry (not finished yet, nothing to say);
+    otherwise a short reason: missing, empty, truncated, holds another batch, checksum.
+    """
+    listed = manifest['batches']
+    owner = {entry.get('sha256'): int(k) for k, entry in listed.items()
+             if isinstance(entry, dict)}
+    verdicts = []
+    for k, (a, b) in enumerate(bounds):
+        want = listed.get(str(k))
+        path = _batch_path(output, k)
+        exists = os.path.lexists(path)
+        if not isinstance(want, dict) or (want.get('start'), want.get('stop')) != (a, b):
+            verdicts.append('not in the manifest' if exists else _NOT_RUN)
+            continue
+        got = _file_entry(path) if exists else None
+        if got is None:
+            verdicts.append(_MISSING if not exists else 'unreadable')
+        elif got['sha256'] == want.get('sha256') and got['bytes'] == want.get('bytes'):
+            verdicts.append(None)
+        elif owner.get(got['sha256'], k) != k:
+            verdicts.append(f"holds batch {owner[got['sha256']]}'s results")
+        elif got['bytes'] == 0:
+            verdicts.append('empty')
+        elif got['bytes'] < want.get('bytes', 0):
+            verdicts.append(f"truncated to {got['bytes']} of {want['bytes']} bytes")
+        else:
+            verdicts.append('checksum mismatch')
+    return verdicts
+
+
+def _damage_notice(output: str, damaged: dict, total: int, doing: str = 'recomputing') -> str:
+    """One line: which batch files of ``output`` are not trusted, and why."""
+    shown = '; '.join(f'batch {k}: {why}' for k, why in list(damaged.items())[:4])
+    more = f'; and {len(damaged) - 4} more' if len(damaged) > 4 else ''
+    return (f'campaign {output}: {doing} {len(damaged)} of {total} finished batches whose '
+            f'files are damaged, missing or misplaced ({shown}{more})')
+
+
+def _warn(text: str) -> None:
+    print(f'gyro-platform: warning: {text}', file=sys.stderr, flush=True)
+
+
+def _outputs_intact(output: str, manifest: dict) -> bool:
+    """Tell whether every merged output written before matches its checksum."""
+    listed = manifest['outputs']
+    return bool(listed) and all(_file_entry(os.path.join(output, name)) == entry
+                                for name, entry in listed.items())
+
+
+def _write_batch(output: str, k: int, result: BatchResult) -> dict:
+    """Write batch ``k``'s file; return its manifest entry (checksum, size, members)."""
     arrays = {'start': np.int64(result.start), 'stop': np.int64(result.stop)}
     arrays.update(result.summary)
     if result.envelope is not None:
@@ -471,14 +719,21 @@ def _write_batch(output: str, k: int, result: BatchResult) -> None:
                        for name, value in result.envelope.arrays().items()})
     if result.tilt is not None:
         arrays['tilt'] = result.tilt
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
-    _atomic_write(_batch_path(output, k), buffer.getvalue())
+    data = _npz_bytes(arrays)
+    _atomic_write(_batch_path(output, k), data)
+    return {'sha256': _sha256(data), 'bytes': len(data), 'start': int(result.start),
+            'stop': int(result.stop)}
 
 
 def _write_outputs(output: str, result: CampaignResult, members: Members,
-                   percentiles=DEFAULT_PERCENTILES) -> None:
-    """Write summary.csv and the merged envelope (npz and csv)."""
+                   percentiles=DEFAULT_PERCENTILES) -> dict:
+    """Write summary.csv and the merged envelope (npz and csv); return their checksums."""
+    written = {}
+
+    def write(name: str, data: bytes) -> None:
+        _atomic_write(os.path.join(output, name), data)
+        written[name] = {'sha256': _sha256(data), 'bytes': len(data)}
+
     names = ['member']
     columns = [result.member_index[:, None]]
     for name, col in members.columns().items():
@@ -498,13 +753,11 @@ def _write_outputs(output: str, result: CampaignResult, members: Members,
     text = io.StringIO()
     np.savetxt(text, table, fmt=['%d'] + ['%.17g'] * (table.shape[1] - 1), delimiter=',',
                header=','.join(names), comments='')
-    _atomic_write(os.path.join(output, 'summary.csv'), text.getvalue().encode())
+    write('summary.csv', text.getvalue().encode())
     env = result.envelope
     if env is None:
-        return
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, **env.arrays())
-    _atomic_write(os.path.join(output, 'envelope.npz'), buffer.getvalue())
+        return written
+    write('envelope.npz', _npz_bytes(env.arrays()))
     table = np.column_stack([env.t, env.count, env.mean, env.std, env.minimum]
                             + [env.percentile(q) for q in percentiles] + [env.maximum])
     head = ['t_s', 'count', 'mean_rad', 'std_rad', 'min_rad'] + [
@@ -512,4 +765,5 @@ def _write_outputs(output: str, result: CampaignResult, members: Members,
     text = io.StringIO()
     np.savetxt(text, table, fmt=['%.17g', '%d'] + ['%.17g'] * (table.shape[1] - 2),
                delimiter=',', header=','.join(head), comments='')
-    _atomic_write(os.path.join(output, 'envelope.csv'), text.getvalue().encode())
+    write('envelope.csv', text.getvalue().encode())
+    return written

@@ -4,14 +4,18 @@ Campaigns: the same bits on 2 Dask workers as in one process, restarts, lost wor
 The clusters are LocalClusters of worker processes bound to 127.0.0.1 without a dashboard;
 the campaigns are small (a few hundred members over a few hundred samples).
 """
+import json
 import os
+import shutil
 import signal
+import subprocess
 import sys
 
 import cloudpickle
+from conftest import wait_for
 from distributed import Client, LocalCluster, WorkerPlugin
 from gyro_platform import run_campaign, simulate_ensemble
-from gyro_platform.campaign import (bag_motion, CampaignMismatchError,
+from gyro_platform.campaign import (bag_motion, CampaignBusyError, CampaignMismatchError,
                                     load_campaign, local_cluster, Members,
                                     scenario_motion)
 from gyro_platform.core.campaign import (BaseMotion, Envelope, envelope_grid,
@@ -116,8 +120,8 @@ def test_in_process_campaign_equals_one_ensemble(motion, tmp_path):
     assert np.array_equal(result.tilt, ref.tilt)
     assert_same_envelope(result.envelope, ref.tilt, motion.t, 50)
     files = sorted(os.listdir(tmp_path / 'c'))
-    assert files == ['batches', 'campaign.json', 'envelope.csv', 'envelope.npz',
-                     'members.npz', 'summary.csv']
+    assert files == ['batches', 'campaign.json', 'campaign.lock', 'envelope.csv',
+                     'envelope.npz', 'manifest.json', 'members.npz', 'summary.csv']
     table = np.loadtxt(tmp_path / 'c' / 'summary.csv', delimiter=',', skiprows=1)
     assert table.shape[0] == M
     assert np.array_equal(table[:, 0], np.arange(M))
@@ -260,3 +264,188 @@ def test_members_checks():
     m = Members(overrides={'noise_seed': np.arange(5)})
     assert m.rows(1, 3).overrides['noise_seed'].tolist() == [1, 2]
     assert Members.from_columns(m.columns()).fingerprint() == m.fingerprint()
+
+
+def batch_file(out: str, k: int) -> str:
+    return os.path.join(out, 'batches', f'batch_{k:06d}.npz')
+
+
+def truncate(path: str) -> None:
+    with open(path, 'r+b') as f:
+        f.truncate(os.path.getsize(path) // 2)
+
+
+def zero_length(path: str) -> None:
+    open(path, 'wb').close()
+
+
+def flip_bit(path: str) -> None:
+    """Flip one bit in the middle of the file: inside the compressed arrays."""
+    data = bytearray(open(path, 'rb').read())
+    data[len(data) // 2] ^= 0x10
+    open(path, 'wb').write(bytes(data))
+
+
+# each way a batch file gets damaged, as (what, damage(out)); the batches are 5 of 32 members
+DAMAGES = {
+    'truncated': lambda out: truncate(batch_file(out, 0)),
+    'zero-length': lambda out: zero_length(batch_file(out, 1)),
+    'bit-flipped': lambda out: flip_bit(batch_file(out, 2)),
+    # a valid batch file in the wrong slot: it reads, but holds members 128..149
+    'wrong slot': lambda out: shutil.copyfile(batch_file(out, 4), batch_file(out, 3)),
+    'missing': lambda out: os.remove(batch_file(out, 4)),
+}
+DIRECTORY_FILES = ('summary.csv', 'envelope.csv', 'envelope.npz', 'members.npz')
+
+
+def directory_bytes(out: str) -> dict:
+    """Every file of a campaign directory that holds numbers, as bytes."""
+    files = {name: open(os.path.join(out, name), 'rb').read() for name in DIRECTORY_FILES}
+    for name in sorted(os.listdir(os.path.join(out, 'batches'))):
+        files[f'batches/{name}'] = open(os.path.join(out, 'batches', name), 'rb').read()
+    return files
+
+
+@pytest.fixture(scope='module')
+def undamaged(motion, tmp_path_factory):
+    """One undamaged campaign of 150 members in batches of 32, with the tilt of each."""
+    members = monte_carlo(150)
+    out = str(tmp_path_factory.mktemp('undamaged') / 'c')
+    result = run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30,
+                          keep_tilt=True)
+    return members, out, result, directory_bytes(out)
+
+
+@pytest.mark.parametrize('damage', list(DAMAGES) + ['all at once'])
+def test_damaged_batch_files_are_recomputed_bit_for_bit(undamaged, motion, tmp_path, damage):
+    """The old code died with BadZipFile/EOFError, or merged a wrong-slot file silently."""
+    members, ref_out, ref, ref_bytes = undamaged
+    out = str(tmp_path / 'c')
+    shutil.copytree(ref_out, out)
+    for name in (list(DAMAGES) if damage == 'all at once' else [damage]):
+        DAMAGES[name](out)
+    assert directory_bytes(out) != ref_bytes
+    with pytest.raises(ValueError, match='run the campaign again') as err:
+        load_campaign(out)
+    assert '\n' not in str(err.value)
+    notices = []
+    healed = run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30,
+                          keep_tilt=True, on_notice=notices.append)
+    expect = {'truncated': {0}, 'zero-length': {1}, 'bit-flipped': {2}, 'wrong slot': {3},
+              'missing': {4}}.get(damage, {0, 1, 2, 3, 4})
+    assert set(healed.batches_recomputed) == expect
+    assert healed.batches_run == len(expect) and healed.batches_skipped == 5 - len(expect)
+    assert len(notices) == 1 and '\n' not in notices[0]
+    assert f'recomputing {len(expect)} of 5 finished batches' in notices[0]
+    if damage == 'wrong slot':
+        assert "batch 3: holds batch 4's results" in notices[0]
+    # the same bits as the undamaged run: every batch file, summary.csv, the envelope
+    assert directory_bytes(out) == ref_bytes
+    assert_same_summaries(healed.summary, reference(motion, members))
+    assert np.array_equal(healed.tilt, ref.tilt)
+    for name in ('count', 'minimum', 'maximum', 'histogram', 'mean', 'm2'):
+        assert np.array_equal(getattr(healed.envelope, name), getattr(ref.envelope, name))
+    manifest = json.load(open(os.path.join(out, 'manifest.json')))
+    assert manifest['batches'] == json.load(open(os.path.join(ref_out, 'manifest.json')))[
+        'batches']
+    assert [set(map(int, r['batches'])) for r in manifest['recomputed']] == [expect]
+    again = run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30,
+                         keep_tilt=True, on_notice=notices.append)
+    assert (again.batches_run, again.batches_skipped, len(notices)) == (0, 5, 1)
+
+
+def test_damaged_outputs_and_manifest_are_rewritten(undamaged, motion, tmp_path):
+    members, ref_out, _, ref_bytes = undamaged
+    out = str(tmp_path / 'c')
+    shutil.copytree(ref_out, out)
+    truncate(os.path.join(out, 'summary.csv'))
+    flip_bit(os.path.join(out, 'envelope.npz'))
+    again = run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30,
+                         keep_tilt=True)
+    assert again.batches_run == 0 and directory_bytes(out) == ref_bytes
+    # a manifest that does not read: no file is trusted, all five are recomputed
+    open(os.path.join(out, 'manifest.json'), 'wb').write(b'{"batches": {"0": ')
+    notices = []
+    again = run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30,
+                         keep_tilt=True, on_notice=notices.append)
+    assert again.batches_run == 5 and len(notices) == 1 and 'not in the manifest' in notices[0]
+    assert directory_bytes(out) == ref_bytes
+    # a campaign.json that does not read is refused in one line, nothing touched
+    open(os.path.join(out, 'campaign.json'), 'wb').write(b'\x00\xff garbage')
+    with pytest.raises(CampaignMismatchError, match='does not read as a campaign') as err:
+        run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30,
+                     keep_tilt=True)
+    assert '\n' not in str(err.value) and directory_bytes(out) == ref_bytes
+
+
+def test_damaged_batches_are_recomputed_on_the_cluster(client, undamaged, motion, tmp_path):
+    members, ref_out, _, ref_bytes = undamaged
+    out = str(tmp_path / 'c')
+    shutil.copytree(ref_out, out)
+    for damage in DAMAGES.values():
+        damage(out)
+    notices = []
+    healed = run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30,
+                          keep_tilt=True, client=client, on_notice=notices.append)
+    assert healed.batches_run == 5 and len(notices) == 1
+    assert set(healed.batch_process_ids) <= set(client.run(os.getpid).values())
+    assert directory_bytes(out) == ref_bytes
+
+
+HOLDER = """
+import sys, time
+from gyro_platform import run_campaign
+from gyro_platform.campaign import Members, scenario_motion
+import numpy as np
+out, flag = sys.argv[1], sys.argv[2]
+
+def hold(done, total):
+    open(flag, 'w').write('running')
+    while True:        # holds the campaign's lock until the test kills this process
+        time.sleep(0.05)
+
+run_campaign({'system': 'schuler_pendulum'}, scenario_motion('ship', 5.0, 10.0),
+             Members(initial_error=np.zeros((4, 3))), out, batch_size=2, on_batch=hold)
+"""
+
+
+def test_second_campaign_on_a_directory_is_refused_with_the_holders_pid(tmp_path):
+    out, flag = str(tmp_path / 'c'), str(tmp_path / 'running')
+    # run from tmp_path: the installed package, not the source tree (its kernels are warm)
+    holder = subprocess.Popen([sys.executable, '-c', HOLDER, out, flag], cwd=str(tmp_path),
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        wait_for(lambda: os.path.exists(flag) or holder.poll() is not None, 120,
+                 'the first campaign to finish a batch')
+        assert holder.poll() is None, holder.stderr.read().decode()
+        members = Members(initial_error=np.zeros((4, 3)))
+        motion = scenario_motion('ship', 5.0, 10.0)
+        before = directory_bytes_listing(out)
+        # in this process: the library call
+        with pytest.raises(CampaignBusyError, match=f'pid {holder.pid}'):
+            run_campaign({'system': 'schuler_pendulum'}, motion, members, out, batch_size=2)
+        # from the command line: one line, exit 2
+        cli = subprocess.run([os.path.join(os.path.dirname(sys.executable), 'gyro-platform'),
+                              'sweep', '--monte-carlo', '4', '--duration', '5', '--rate', '10',
+                              '--batch-size', '2', '-o', out],
+                             capture_output=True, text=True, timeout=120, cwd=str(tmp_path))
+        assert cli.returncode == 2, cli.stderr
+        lines = cli.stderr.strip().splitlines()
+        assert len(lines) == 1 and f'in use by another campaign (pid {holder.pid})' in lines[0]
+        assert directory_bytes_listing(out) == before
+    finally:
+        holder.kill()
+        holder.wait(timeout=60)
+    # the holder died holding it: the kernel released the lock, the campaign finishes here
+    done = run_campaign({'system': 'schuler_pendulum'}, motion, members, out, batch_size=2)
+    assert (done.batches_run, done.batches_skipped) == (1, 1)
+
+
+def directory_bytes_listing(out: str) -> dict:
+    """Every file under ``out`` with its bytes (the lock file's pid included)."""
+    files = {}
+    for folder, _, names in os.walk(out):
+        for name in names:
+            path = os.path.join(folder, name)
+            files[os.path.relpath(path, out)] = open(path, 'rb').read()
+    return files
