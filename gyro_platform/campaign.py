@@ -614,12 +614,22 @@ def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _file_entry(path: str) -> dict | None:
-    """Return the checksum entry of the file at ``path`` (None if it cannot be read)."""
+def _file_entry(path: str, limit: int | None = None) -> dict | None:
+    """
+    Return the checksum entry of the regular file at ``path`` (None if it cannot be read).
+
+    At most ``limit`` + 1 bytes are read: a file longer than its entry says is wrong anyway
+    (and a symlink to ``/dev/zero`` or a FIFO in its place is not read at all).
+    """
     digest, size = hashlib.sha256(), 0
     try:
+        if not os.path.isfile(path):
+            return None
         with open(path, 'rb') as f:
-            for block in iter(lambda: f.read(1 << 20), b''):
+            while limit is None or size <= limit:
+                block = f.read(1 << 20)
+                if not block:
+                    break
                 digest.update(block)
                 size += len(block)
     except OSError:
@@ -665,17 +675,17 @@ def _verify_batches(output: str, bounds: list, manifest: dict) -> list:
     otherwise a short reason: missing, empty, truncated, holds another batch, checksum.
     """
     listed = manifest['batches']
-    owner = {entry.get('sha256'): int(k) for k, entry in listed.items()
-             if isinstance(entry, dict)}
+    owner = {entry['sha256']: int(k) for k, entry in listed.items()
+             if _valid_entry(entry) and k.isdigit()}
     verdicts = []
     for k, (a, b) in enumerate(bounds):
         want = listed.get(str(k))
         path = _batch_path(output, k)
         exists = os.path.lexists(path)
-        if not isinstance(want, dict) or (want.get('start'), want.get('stop')) != (a, b):
+        if not _valid_entry(want) or (want.get('start'), want.get('stop')) != (a, b):
             verdicts.append('not in the manifest' if exists else _NOT_RUN)
             continue
-        got = _file_entry(path) if exists else None
+        got = _file_entry(path, want['bytes']) if exists else None
         if got is None:
             verdicts.append(_MISSING if not exists else 'unreadable')
         elif got['sha256'] == want.get('sha256') and got['bytes'] == want.get('bytes'):
@@ -706,8 +716,15 @@ def _warn(text: str) -> None:
 def _outputs_intact(output: str, manifest: dict) -> bool:
     """Tell whether every merged output written before matches its checksum."""
     listed = manifest['outputs']
-    return bool(listed) and all(_file_entry(os.path.join(output, name)) == entry
-                                for name, entry in listed.items())
+    return bool(listed) and all(
+        _valid_entry(entry) and _file_entry(os.path.join(output, name), entry['bytes'])
+        == {'sha256': entry['sha256'], 'bytes': entry['bytes']}
+        for name, entry in listed.items())
+
+
+def _valid_entry(entry) -> bool:
+    return (isinstance(entry, dict) and isinstance(entry.get('sha256'), str)
+            and isinstance(entry.get('bytes'), int) and entry['bytes'] >= 0)
 
 
 def _write_batch(output: str, k: int, result: BatchResult) -> dict:

@@ -449,3 +449,17 @@ def directory_bytes_listing(out: str) -> dict:
             path = os.path.join(folder, name)
             files[os.path.relpath(path, out)] = open(path, 'rb').read()
     return files
+
+
+def test_a_batch_replaced_by_a_device_is_not_read(undamaged, motion, tmp_path):
+    """A symlink to /dev/zero in a batch's place: not hashed forever, recomputed."""
+    members, ref_out, _, ref_bytes = undamaged
+    out = str(tmp_path / 'c')
+    shutil.copytree(ref_out, out)
+    os.remove(batch_file(out, 2))
+    os.symlink('/dev/zero', batch_file(out, 2))
+    notices = []
+    healed = run_campaign(PARAMS, motion, members, out, batch_size=32, envelope_points=30,
+                          keep_tilt=True, on_notice=notices.append)
+    assert healed.batches_recomputed == {2: 'unreadable'} and len(notices) == 1
+    assert directory_bytes(out) == ref_bytes

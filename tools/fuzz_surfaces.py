@@ -23,7 +23,8 @@ of its own.  Classes:
     exit 2 with exactly one non-empty stderr line of at most :data:`MAX_LINE` characters,
     starting with the program's name (``gyro-platform: error:``, ``gyro_platform_node:``,
     ``recorder:``); for ``either`` cases warnings (``gyro-platform: warning:``) may come
-    before it.  A ROS process may also keep running with one ``[ERROR]`` log line about the
+    before it; argparse's refusal of an option's type (its usage lines, then
+    ``gyro-platform sweep: error: argument ...``) counts too.  A ROS process may also keep running with one ``[ERROR]`` log line about the
     input (``logged``, for the node's bag path only); it is then stopped with SIGINT.
 ``traceback``
     stderr contains ``Traceback`` (or a fatal Python error, a core dump).
@@ -723,11 +724,17 @@ def classify(case: Case, r: dict, problems: list) -> tuple[str, str]:
         return 'looks_complete_after_failure', problems[0]
     # warnings before the error are fine where the input may be taken in part
     rest = [ln for ln in err_lines if case.expect == 'refused' or ': warning:' not in ln[:40]]
+    if code == 2 and rest and _ARGPARSE.match(rest[-1]) and all(
+            ln.startswith(('usage:', ' ')) for ln in rest[:-1]):
+        return 'error', rest[-1][:200]   # argparse: its usage, then one line
     if (code == 2 and len(rest) == 1 and rest[0].startswith(prefixes(case))
             and len(rest[0]) <= MAX_LINE):
         return 'error', rest[0][:200]
     first = rest[0][:160] if rest else '(no stderr)'
     return 'unclear', f'exit {code}, {len(rest)} stderr lines: {first}'
+
+
+_ARGPARSE = re.compile(r'^gyro-platform \w+: error: argument ')
 
 
 def _exception_line(stderr: str) -> str:
