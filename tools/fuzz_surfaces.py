@@ -347,8 +347,10 @@ def _same_as_reference(reference: str):
                     if _file(folder, f'c/{name}') != _file(reference, f'c/{name}')]
         said = [ln for ln in run['stderr'].splitlines() + run['stdout'].splitlines()
                 if 'recomput' in ln]
-        if len(said) != 1:
-            problems.append(f'{len(said)} lines about recomputing (one wanted)')
+        ran = re.search(r'\((\d+) batches run', run['stdout'])
+        wanted = 1 if ran is None or int(ran.group(1)) else 0   # damage that undid itself
+        if len(said) != wanted:
+            problems.append(f'{len(said)} lines about recomputing ({wanted} wanted)')
         return problems
     return check
 
@@ -897,7 +899,8 @@ def _mutated_campaign(rng, reference) -> Case:
     steps = []
     for _ in range(int(rng.integers(1, 4))):
         k = int(rng.integers(5))
-        what = ['truncate', 'flip', 'swap', 'zero', 'remove'][int(rng.integers(5))]
+        what = ['truncate', 'flip', 'swap', 'zero', 'remove', 'device', 'manifest'][
+            int(rng.integers(7))]
         steps.append((what, k, float(rng.uniform(0, 1)), int(rng.integers(8)),
                       int(rng.integers(5))))
 
@@ -919,6 +922,11 @@ def _mutated_campaign(rng, reference) -> Case:
                 _truncate_at(path, 0.0)
             elif what == 'remove':
                 os.remove(path)
+            elif what == 'device':      # a symlink to /dev/zero in the batch's place
+                os.remove(path)
+                os.symlink('/dev/zero', path)
+            elif what == 'manifest':
+                _truncate_at(os.path.join(folder, 'c', 'manifest.json'), frac)
     name = '+'.join(f'{w}{k}' for w, k, *_ in steps)
     return campaign_cases(reference, {name: damage})[0]
 
