@@ -24,8 +24,10 @@ of its own.  Classes:
     starting with the program's name (``gyro-platform: error:``, ``gyro_platform_node:``,
     ``recorder:``); for ``either`` cases warnings (``gyro-platform: warning:``) may come
     before it; argparse's refusal of an option's type (its usage lines, then
-    ``gyro-platform sweep: error: argument ...``) counts too.  A ROS process may also keep running with one ``[ERROR]`` log line about the
-    input (``logged``, for the node's bag path only); it is then stopped with SIGINT.
+    ``gyro-platform sweep: error: argument ...``) counts too.
+``logged``
+    a ROS process that keeps running with one ``[ERROR]`` log line about the input (for the
+    node's bag path only, as the README documents); it is then stopped with SIGINT.
 ``traceback``
     stderr contains ``Traceback`` (or a fatal Python error, a core dump).
 ``hang``
