@@ -42,7 +42,7 @@ def test_the_corpus_holds_every_case_of_the_issue():
     for name in NAMES:
         surfaces.setdefault(name.split('.')[0], []).append(name)
     assert {s: len(n) for s, n in surfaces.items()} == {
-        'params': 8 * 4, 'sizes': 8, 'recorder': 6, 'node_record': 5, 'campaign': 5,
+        'params': 9 * 4, 'sizes': 8, 'recorder': 6, 'node_record': 5, 'campaign': 5,
         'table': 5}
     assert len(set(NAMES)) == len(NAMES)
 

@@ -165,6 +165,10 @@ def _drift_1000() -> str:
     return node_yaml('    system: ins_platform\n    drift_rate: 1000.0\n')
 
 
+def _drift_1000_per_axis() -> str:
+    return node_yaml('    system: ins_platform\n    drift_rate: [1000.0, 0.0, 0.0]\n')
+
+
 PARAMS_FILES = {
     'alias_loop': (_alias_loop, 'refused', 'gyro_platform_node: &n {again: *n}'),
     'nested_5000': (_nested, 'refused', '5 000 nested brackets'),
@@ -173,7 +177,9 @@ PARAMS_FILES = {
     'file_50mb': (_fifty_megabytes, 'refused', 'a 50 MB file (an initial_error of 10 M items)'),
     'keys_200000': (_many_keys, 'either', '200 000 unknown keys (ignored, said in one line)'),
     'binary_garbage': (_garbage, 'refused', '64 KiB of random bytes'),
-    'drift_rate_1000': (_drift_1000, 'refused', 'drift_rate: 1000 rad/s (out of range)'),
+    'drift_rate_1000': (_drift_1000, 'refused', 'drift_rate: 1000 (as the issue wrote it)'),
+    'drift_rate_1000_per_axis': (_drift_1000_per_axis, 'refused',
+                                 'drift_rate: [1000, 0, 0] rad/s (a physical range)'),
 }
 
 
