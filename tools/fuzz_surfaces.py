@@ -456,8 +456,8 @@ def _big_table(folder: str) -> None:
 
 
 def _output_started(folder: str) -> bool:
-    """Tell whether the import has read the table and is writing (its output exists)."""
-    return os.path.lexists(os.path.join(folder, 'out'))
+    """Tell whether the import has begun to write (anything new beside the table)."""
+    return bool(set(os.listdir(folder)) - {'table.csv', '.stdout', '.stderr', 'ros_log'})
 
 
 def table_cases() -> list:
@@ -482,10 +482,14 @@ def table_cases() -> list:
 def _interrupted_or_whole(rows: float):
     def check(folder: str, run: dict) -> list:
         out = os.path.join(folder, 'out')
+        whole = os.path.isdir(out) and _looks_complete_bag(out)
+        n = bag_fuzz.independent_counts(out).per_topic.get(bag_fuzz.VELOCITY, 0) if whole \
+            else 0
         if run['exit_code'] == 0:   # it finished before the signal: it must be whole
-            n = bag_fuzz.independent_counts(out).per_topic.get(bag_fuzz.VELOCITY, 0)
             return [] if n == rows else [f'exit 0 with {n} of {rows} rows']
-        return _nothing_complete('out')(folder, run)
+        if whole and n != rows:      # a complete bag is fine only when it is the whole table
+            return [f'out/ reads as a complete bag of {n} of {rows} rows']
+        return []
     return check
 
 
