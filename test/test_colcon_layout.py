@@ -1,7 +1,7 @@
 """
-`colcon build` (Debian's colcon + python3-colcon-ros) as the README's recipe does it, and then run.
+`colcon build` (Debian's colcon + python3-colcon-ros) as docs/node.md's recipe does it, and then run.
 
-The README's "ROS from pip" recipe is taken from the README and run as written on a copy of
+The "ROS from pip" recipe is taken from docs/node.md and run as written on a copy of
 the package (with this venv for `.venv`): activate the venv, `colcon build`, source
 `install/setup.bash`.  Then the install must have the layout ROS expects (what
 `ros2 run gyro_platform <executable>` and `--params-file` lookups rely on) and executables whose
@@ -29,8 +29,8 @@ VENV = sys.prefix
 
 
 def readme_recipe() -> list[str]:
-    """Return the commands of the README's colcon recipe for ROS from pip, one per line."""
-    with open(os.path.join(ROOT, 'README.md'), encoding='utf-8') as f:
+    """Return the commands of the colcon recipe for ROS from pip (docs/node.md), one a line."""
+    with open(os.path.join(ROOT, 'docs', 'node.md'), encoding='utf-8') as f:
         text = f.read()
     section = text[text.index('## Building with colcon'):]
     block = re.search(r'```bash\n(.*?)```', section, re.S).group(1)

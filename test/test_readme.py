@@ -1,5 +1,5 @@
 """
-The README says what the code does: its tables are generated, and its examples run as written.
+The README and docs/ say what the code does: tables generated, examples that run as written.
 
 * the parameter tables (core, node, base_motion, recorder) are the ones the specs generate;
 * the walk-through's ``gyro-platform`` commands run in order, as written, on a small bag at
@@ -8,6 +8,7 @@ The README says what the code does: its tables are generated, and its examples r
   the same latitude for the node and base_motion's fixes, and wait for the node;
 * every Python block runs.
 """
+import glob
 import os
 import re
 import shlex
@@ -24,11 +25,16 @@ import yaml
 
 REPO = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
 README = os.path.join(REPO, 'README.md')
+DOCS = [README] + sorted(glob.glob(os.path.join(REPO, 'docs', '*.md')))
 
 
 def _text():
-    with open(README, encoding='utf-8') as f:
-        return f.read()
+    """Return the README and every page of docs/, one after the other."""
+    texts = []
+    for path in DOCS:
+        with open(path, encoding='utf-8') as f:
+            texts.append(f.read())
+    return '\n'.join(texts)
 
 
 def _section(title):
@@ -51,9 +57,9 @@ def _commands(block):
 def test_readme_parameter_table_is_generated_from_the_specs():
     text = _text()
     block = re.search(r'<!-- PARAMETERS -->\n(.*?)\n<!-- /PARAMETERS -->', text, re.S)
-    assert block, 'README lost its PARAMETERS markers'
+    assert block, 'docs lost the PARAMETERS markers'
     assert block.group(1) == markdown_table(), \
-        'README parameter table is stale: python -m gyro_platform.core.parameters'
+        'docs/reference.md parameter table is stale: python -m gyro_platform.core.parameters'
     for command in ('make demo', 'make test'):
         assert command in text
 
@@ -61,9 +67,9 @@ def test_readme_parameter_table_is_generated_from_the_specs():
 @pytest.mark.parametrize('name', sorted(readme_tables()))
 def test_readme_executable_tables_are_generated_from_the_specs(name):
     block = re.search(rf'<!-- {name} -->\n(.*?)\n<!-- /{name} -->', _text(), re.S)
-    assert block, f'README lost its {name} markers'
+    assert block, f'docs lost the {name} markers'
     assert block.group(1) == readme_tables()[name], \
-        'README tables are stale: python -m gyro_platform.ros.usage README.md'
+        'docs/node.md tables are stale: python -m gyro_platform.ros.usage docs/node.md'
 
 
 def test_quick_start_puts_the_commands_on_path():
@@ -167,7 +173,7 @@ def test_python_blocks_run(tmp_path, monkeypatch):
     blocks = _blocks(_text(), 'python')
     assert len(blocks) >= 2
     for block in blocks:
-        exec(compile(block, 'README.md', 'exec'), {})
+        exec(compile(block, 'docs', 'exec'), {})
     assert os.path.isfile(os.path.join('bags', 'study1', 'summary.csv'))
 
 

@@ -275,8 +275,8 @@ def test_existing_output_and_unreadable_input(tmp_path, capsys):
 
 
 def test_the_readme_commands(tmp_path, capsys):
-    """The README's five-line table imports; its ADS-B commands run as shown."""
-    with open(os.path.join(ROOT, 'README.md'), encoding='utf-8') as f:
+    """docs/real_data.md's five-line table imports; its ADS-B commands run as shown."""
+    with open(os.path.join(ROOT, 'docs', 'real_data.md'), encoding='utf-8') as f:
         section = f.read().split('## Real stacks', 1)[1].split('\n## ', 1)[0]
     example = re.search(r'```csv\n(.*?)```', section, re.S).group(1)
     assert len(example.splitlines()) == 5

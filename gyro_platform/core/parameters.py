@@ -180,7 +180,7 @@ CORE_PARAMETERS: tuple[ParamSpec, ...] = (
        'first sample.', low=-math.pi, high=math.pi, structural=True),
     _P('initial_error_rate', 'vector3', (0.0, 0.0, 0.0), 'rad/s',
        'Angular velocity of the actual frame relative to the ideal one at the first sample, in '
-       'ideal axes. Its z part is replaced by what the spin law fixes (see README).',
+       'ideal axes. Its z part is replaced by what the spin law fixes (docs/reference.md).',
        low=-1e5, high=1e5, structural=True),
     _P('max_step', 'float', 0.01, 's',
        'Largest integration step; a sample interval longer than this is split evenly.',
@@ -308,5 +308,5 @@ def markdown_table(specs: Sequence[ParamSpec] = CORE_PARAMETERS) -> str:
     return '\n'.join(rows)
 
 
-if __name__ == '__main__':  # python -m gyro_platform.core.parameters: the README table
+if __name__ == '__main__':  # python -m gyro_platform.core.parameters: docs/reference.md's table
     print(markdown_table())

@@ -5,7 +5,7 @@
 (``--ros-args -p name:=value`` or ``--params-file``); their help lists each one with its
 default, unit, allowed values and meaning, from the same table that declares it
 (:class:`~gyro_platform.core.parameters.ParamSpec`), and ``-h``/``--help`` prints it and exits
-0 before ``rclpy.init`` (no DDS participant, nothing published).  The README's tables come
+0 before ``rclpy.init`` (no DDS participant, nothing published).  The tables of docs/node.md come
 from the same rows (:func:`markdown_table`, checked by ``test/test_readme.py``).
 """
 from __future__ import annotations
@@ -60,7 +60,7 @@ def parameters_help(specs: Sequence, title: str = PARAMETERS_TITLE) -> str:
 
 
 def markdown_table(specs: Sequence) -> str:
-    """Return the README's table of these parameters (the core table's columns)."""
+    """Return the documentation's table of these parameters (the core table's columns)."""
     rows = ['| name | type | default | unit | allowed | meaning |', '|---|---|---|---|---|---|']
     for row in map(help_row, specs):
         default = _default_text(row.default) if isinstance(row.default, bool) or \
@@ -106,7 +106,7 @@ def non_ros_args(argv: Sequence[str]) -> list[str]:
 
 
 def readme_tables() -> dict[str, str]:
-    """Return the README's generated tables of the executables, by their marker name."""
+    """Return the generated tables of the executables (docs/node.md), by their marker name."""
     from gyro_platform.config import NODE_OWN_PARAMETERS
     from gyro_platform.core.parameters import GATE_PARAMETERS
     from gyro_platform.ros.base_motion import BASE_MOTION_PARAMETERS
@@ -129,6 +129,6 @@ def update_readme(path: str) -> None:
         f.write(text)
 
 
-if __name__ == '__main__':  # python -m gyro_platform.ros.usage README.md: refresh the tables
+if __name__ == '__main__':  # python -m gyro_platform.ros.usage docs/node.md: refresh the tables
     from gyro_platform.ros import usage   # the package's module, whose HelpRow the rows use
-    usage.update_readme(sys.argv[1] if len(sys.argv) > 1 else 'README.md')
+    usage.update_readme(sys.argv[1] if len(sys.argv) > 1 else 'docs/node.md')
