@@ -23,7 +23,9 @@ $(VENV)/.deps: requirements.txt
 
 # The package is installed non-editable so that its data files (ament index marker, config)
 # land under .venv/share exactly as colcon puts them under install/.
+# The stamp takes the time the install began: a source edited during the compile is newer.
 $(STAMP): $(VENV)/.deps $(SOURCES)
+	@touch $(STAMP).begun
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation --force-reinstall .
 	@rm -rf build *.egg-info
 	@# Compile the numba kernels into the installed package's cache once (1-2 min), so the
@@ -31,7 +33,7 @@ $(STAMP): $(VENV)/.deps $(SOURCES)
 	@# It shows a bar per kernel group (a line per group when not on a terminal).
 	@echo 'make: compiling the numba kernels (1-2 min after each install)'
 	cd /tmp && $(CURDIR)/$(PY) -m gyro_platform.warm
-	@touch $@
+	@mv $(STAMP).begun $@
 
 test: $(STAMP)
 	ROS_DOMAIN_ID=$(DOMAIN) $(VENV)/bin/pytest -q test
