@@ -1,5 +1,5 @@
 """
-`colcon build` (Debian's colcon + python3-colcon-ros) as docs/node.md's recipe does it, and then run.
+`colcon build` (Debian's colcon + python3-colcon-ros) as docs/node.md's recipe does it, then run.
 
 The "ROS from pip" recipe is taken from docs/node.md and run as written on a copy of
 the package (with this venv for `.venv`): activate the venv, `colcon build`, source

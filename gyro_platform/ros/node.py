@@ -384,7 +384,7 @@ class GyroPlatformNode(Node):
             self._gaps_seen = c['gaps']
             self.get_logger().warning(
                 f"gap longer than {gate.gap_threshold or self.values['max_gap']:g} s "
-                "(max_gap) in base/velocity; "
+                '(max_gap) in base/velocity; '
                 f"bridged by interpolation ({c['gaps']} so far)",
                 throttle_duration_sec=LOG_THROTTLE_S)
         notices = c['stale_fix'] + c['implausible_acceleration'] + c['implausible_fix']
