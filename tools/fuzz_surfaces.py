@@ -919,8 +919,8 @@ def _mutated_campaign(rng, reference) -> Case:
     def damage(folder):
         for what, k, frac, bit, other in steps:
             path = _batch(folder, k)
-            if not os.path.exists(path):
-                continue
+            if not os.path.exists(path) or os.path.islink(path):
+                continue    # gone, or an earlier step put a device in its place
             if what == 'truncate':
                 _truncate_at(path, frac)
             elif what == 'flip':
