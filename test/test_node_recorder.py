@@ -40,7 +40,9 @@ def test_a_topic_that_never_appears_is_named_at_close(launch, ros, tmp_path):
     pub = ros.publisher(TwistStamped, '/base/velocity', qos_profile_sensor_data)
     bag = tmp_path / 'bag'
     rec = launch('recorder', '-t', '/base/velocity', '-t', '/base/velocty', '-o', str(bag))
-    wait_for(lambda: pub.get_subscription_count() >= 1, START_S, 'the recorder to subscribe')
+    # the recorder's own word that it subscribed (a subscription count could be another's)
+    wait_for(lambda: 'recording /base/velocity (' in rec.stderr(), START_S,
+             'the recorder to subscribe')
     assert rec.stop(signal.SIGINT) == 0, rec.logs()
     logs = rec.stderr()
     named = [line for line in logs.splitlines() if 'never appeared' in line]

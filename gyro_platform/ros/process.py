@@ -89,7 +89,14 @@ def say(node, level: str, line: str) -> None:
     message to rosout" beside each line: the shutdown summaries go through here.
     """
     if node.context.ok():
-        getattr(node.get_logger(), level)(line)
+        # one call site per severity: rclpy refuses a call site whose severity changes
+        logger = node.get_logger()
+        if level == 'error':
+            logger.error(line)
+        elif level == 'warning':
+            logger.warning(line)
+        else:
+            logger.info(line)
     else:
         print(f'[{level.upper().replace("WARNING", "WARN")}] [{time.time():.9f}] '
               f'[{node.get_logger().name}]: {line}', file=sys.stderr, flush=True)
