@@ -247,3 +247,21 @@ def test_a_non_finite_state_is_published_nowhere_and_stays_error(context):
         assert assess(node.snapshot())[0] == 2
     finally:
         node.destroy_node()
+
+
+def test_shutdown_lines_of_every_severity_go_through_one_helper(context, capfd):
+    """
+    say() logs info, warning and error lines in turn.
+
+    rclpy refuses a call site whose severity changes: the node's failed-recording summary
+    died on it before.
+    """
+    from gyro_platform.ros.process import say
+    node = rclpy.create_node('say_severities', context=context)
+    try:
+        for level in ('info', 'error', 'warning', 'info', 'error'):
+            say(node, level, f'a {level} line')
+    finally:
+        node.destroy_node()
+    err = capfd.readouterr().err
+    assert err.count('a error line') == 2 and err.count('a warning line') == 1, err
