@@ -12,6 +12,7 @@ Python's own handler back, so that from then on Ctrl-C ends the node the normal 
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -30,6 +31,18 @@ def install() -> None:
     if sys.argv and os.path.basename(sys.argv[0]) in EXECUTABLES and \
             signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _starting)
+
+
+@contextlib.contextmanager
+def still_starting():
+    """In the ROS executables, answer SIGINT with one line while the kernels load."""
+    mine = bool(sys.argv) and os.path.basename(sys.argv[0]) in EXECUTABLES
+    previous = signal.signal(signal.SIGINT, _starting) if mine else None
+    try:
+        yield
+    finally:
+        if mine:
+            signal.signal(signal.SIGINT, previous)
 
 
 def restore() -> None:

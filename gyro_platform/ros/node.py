@@ -60,6 +60,7 @@ from gyro_platform.core.parameters import ParameterError
 from gyro_platform.ros.console import (assumption_lines, start_lines, status_line,
                                        summary_lines, wrong_type_line)
 from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
+from gyro_platform.ros.early_interrupt import still_starting
 from gyro_platform.ros.params import declare_node_parameters, unknown_overrides
 from gyro_platform.ros.process import EXIT_FAILURE, run_process, say, spin
 from gyro_platform.ros.recording import NodeRecording
@@ -113,8 +114,10 @@ class GyroPlatformNode(Node):
             self.get_logger().warning(f"unknown parameter '{name}' ignored (typo?)")
         self.values = declare_node_parameters(self)
         self.uses_events_executor = bool(events_executor or self.values['use_events_executor'])
-        self.gate = Gate(core_params(self.values), gate_values(self.values))
-        _warm_up(core_params(self.values), gate_values(self.values))
+        # a Ctrl-C inside numba's cache loading prints llvmlite's ignored traceback instead
+        with still_starting():
+            self.gate = Gate(core_params(self.values), gate_values(self.values))
+            _warm_up(core_params(self.values), gate_values(self.values))
         for name in _FRAMES:
             setattr(self, name, self.values[name])
         self.encoder = self._encoder()
