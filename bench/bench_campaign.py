@@ -26,7 +26,7 @@ import tempfile
 import time
 
 from distributed import Client
-from gyro_platform.campaign import local_cluster, Members, run_campaign, scenario_motion
+from gyro_platform.campaign_runner import local_cluster, Members, run_campaign, scenario_motion
 from gyro_platform.core.ensemble import simulate_ensemble
 import numpy as np
 

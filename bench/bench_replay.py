@@ -74,7 +74,7 @@ def child(kind: str, bag: str, out: str) -> None:
     # imports (rclpy, numpy, mcap) are not part of the measured time
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
-    import gyro_platform.replay  # noqa: F401
+    import gyro_platform.bag_replay  # noqa: F401
     load = 0.0
     if kind == 'replay':   # numba loads its cached machine code on first call: a fixed cost
         from gyro_platform.warm import warm
@@ -89,7 +89,7 @@ def child(kind: str, bag: str, out: str) -> None:
                         .iter_decoded_messages():
                     n += 1
     else:
-        from gyro_platform.replay import replay
+        from gyro_platform.bag_replay import replay
         summary = replay(bag, out, {}, progress=False)
         n = summary.input_samples
     wall = time.perf_counter() - t0

@@ -7,9 +7,9 @@ papers' equation numbers, is in docs/physics.md.
 """
 # first, before the heavy imports: a Ctrl-C while a ROS executable starts is one line
 from gyro_platform.ros import early_interrupt  # noqa: F401  (installs itself)
-from gyro_platform.campaign import run_campaign  # noqa: F401, I100
+from gyro_platform.campaign_runner import run_campaign  # noqa: F401, I100
 from gyro_platform.core.ensemble import EnsembleResult, simulate_ensemble  # noqa: F401
-from gyro_platform.core.errors import KinematicsError, NonFiniteStateError  # noqa: F401
+from gyro_platform.core.kernel_status import KinematicsError, NonFiniteStateError  # noqa: F401
 from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError  # noqa: F401
 from gyro_platform.core.simulator import (  # noqa: F401
     PlatformState, simulate, SimulationResult, Simulator,

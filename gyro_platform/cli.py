@@ -15,7 +15,7 @@ import sys
 from gyro_platform.bag.reader import BagReadError
 from gyro_platform.bag.writer import BagExistsError, BagWriteError
 from gyro_platform.commands import bag, budget, import_track, info, replay, report, sweep
-from gyro_platform.core.errors import NonFiniteStateError
+from gyro_platform.core.kernel_status import NonFiniteStateError
 from gyro_platform.core.parameters import ParameterError
 
 COMMANDS = (info, bag, import_track, replay, report, sweep, budget)

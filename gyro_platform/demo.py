@@ -24,8 +24,8 @@
    without input, a lost head among them; the plots shade them), then the summary, side by
    side: the tuned pendulum recorded from the node and a detuned one
    (a physical pendulum with I1 = 1.05 lm R) replayed offline on the same recorded motion
-   (:func:`gyro_platform.replay.replay`): max, RMS and final tilt, and the dominant period
-   measured from each recording (FFT and zero crossings, :mod:`gyro_platform.report`) next
+   (:func:`gyro_platform.bag_replay.replay`): max, RMS and final tilt, and the dominant period
+   measured from each recording (FFT and zero crossings, :mod:`gyro_platform.bag_report`) next
    to 2π√(I1/(lm g)), which for the tuned one is the Schuler period 84.39 min.  The tuned
    pendulum swings with its initial tilt, untouched by the turns; the detuned one is
    kicked by each turn and swings with its own, longer period.  Then a check that the
@@ -54,12 +54,12 @@ import time
 from gyro_platform.bag.chunks import ChunkDecoder, MAX_CHANNELS
 from gyro_platform.bag.data_section import DataSection, MESSAGE_HEAD
 from gyro_platform.bag.reader import BagReader, BagReadError
-from gyro_platform.config import load_params_file
+from gyro_platform.bag_replay import replay
+from gyro_platform.bag_report import (_plain_axis, analyse, angle_unit, annotate_period,
+                                      format_angle, format_period, mark_no_input, period_caption,
+                                      plot_angle, time_axis, write_plots)
 from gyro_platform.core.systems import schuler_period
-from gyro_platform.replay import replay
-from gyro_platform.report import (_plain_axis, analyse, angle_unit, annotate_period,
-                                  format_angle, format_period, mark_no_input, period_caption,
-                                  plot_angle, time_axis, write_plots)
+from gyro_platform.node_parameters import load_params_file
 import numpy as np
 
 SCENARIO, RATE, TIME_SCALE, PERIODS = 'aircraft', 5.0, 100.0, 2.0

@@ -14,16 +14,16 @@ import os
 import tempfile
 import time
 
-from gyro_platform.bag.cdr import (decode, heading_rotation, ODOMETRY, PlatformEncoder,
-                                   STAMPED_VECTOR, TF)
 from gyro_platform.bag.writer import BagWriter
+from gyro_platform.bag_replay import replay
 from gyro_platform.core.dead_reckoning import DeadReckoner
 from gyro_platform.core.ensemble import simulate_ensemble
 from gyro_platform.core.gate import Gate, VELOCITY
 from gyro_platform.core.kernel.layout import OUT_SIZE
 from gyro_platform.core.simulator import simulate, Simulator
 from gyro_platform.progress import ProgressBar
-from gyro_platform.replay import replay
+from gyro_platform.wire.cdr import (decode, heading_rotation, ODOMETRY, PlatformEncoder,
+                                    STAMPED_VECTOR, TF)
 import numpy as np
 
 

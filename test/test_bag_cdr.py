@@ -1,15 +1,15 @@
 """
-The CDR kernels (gyro_platform.bag.cdr) against rclpy.serialization.
+The CDR kernels (gyro_platform.wire.cdr) against rclpy.serialization.
 
 The velocity layouts: TwistWithCovarianceStamped, and Odometry rotated into ENU checked
 against scipy's rotations; the quaternion tolerance; the rclpy path for big-endian payloads.
 """
 from geometry_msgs.msg import (AccelStamped, QuaternionStamped, TwistStamped,
                                TwistWithCovarianceStamped, Vector3Stamped)
-from gyro_platform.bag import cdr
-from gyro_platform.bag.inputs import foreign_decoder
 from gyro_platform.core.gate import QUATERNION_TOLERANCE
 from gyro_platform.core.kernel.layout import O_ANG, O_ERR, O_ORI, OUT_SIZE
+from gyro_platform.wire import cdr
+from gyro_platform.wire.inputs import foreign_decoder
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest

@@ -5,9 +5,9 @@ import csv
 import math
 import os
 
-from gyro_platform.budget import error_budget
 from gyro_platform.cli import main
-from gyro_platform.core.campaign import BaseMotion
+from gyro_platform.core.campaign_batches import BaseMotion
+from gyro_platform.core.error_budget import error_budget
 import numpy as np
 import pytest
 

@@ -15,11 +15,10 @@ import cloudpickle
 from conftest import wait_for
 from distributed import Client, LocalCluster, WorkerPlugin
 from gyro_platform import run_campaign, simulate_ensemble
-from gyro_platform.campaign import (bag_motion, CampaignBusyError, CampaignMismatchError,
-                                    load_campaign, local_cluster, Members,
-                                    scenario_motion)
-from gyro_platform.core.campaign import (BaseMotion, Envelope, envelope_grid,
-                                         PERCENTILE_ERROR, SUMMARY_FIELDS, TILT_FLOOR)
+from gyro_platform.campaign_runner import (bag_motion, CampaignBusyError, CampaignMismatchError,
+                                           load_campaign, local_cluster, Members, scenario_motion)
+from gyro_platform.core.campaign_batches import (BaseMotion, Envelope, envelope_grid,
+                                                 PERCENTILE_ERROR, SUMMARY_FIELDS, TILT_FLOOR)
 from gyro_platform.core.parameters import ParameterError
 import numpy as np
 import pytest
@@ -191,7 +190,7 @@ class KillOnce(WorkerPlugin):
         self.marker, self.log, self.start = marker, log, start
 
     def setup(self, worker):
-        from gyro_platform.core import campaign
+        from gyro_platform.core import campaign_batches as campaign
         real = campaign.simulate_ensemble
         plugin = self
 
@@ -395,7 +394,7 @@ def test_damaged_batches_are_recomputed_on_the_cluster(client, undamaged, motion
 HOLDER = """
 import sys, time
 from gyro_platform import run_campaign
-from gyro_platform.campaign import Members, scenario_motion
+from gyro_platform.campaign_runner import Members, scenario_motion
 import numpy as np
 out, flag = sys.argv[1], sys.argv[2]
 

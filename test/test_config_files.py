@@ -1,5 +1,5 @@
 """
-Every params file goes through one bounded loader (gyro_platform.config).
+Every params file goes through one bounded loader (gyro_platform.node_parameters).
 
 Hostile or mistaken files (an alias loop, an alias bomb, 5 000 nested brackets, 50 MB, 200 000
 keys, a 400-digit integer) end in one line naming the file, the key or the limit, exit 2,
@@ -9,9 +9,9 @@ import os
 import subprocess
 import sys
 
-from gyro_platform.config import (check_params_file, load_params_file, load_yaml_text,
-                                  MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES)
 from gyro_platform.core.parameters import ParameterError
+from gyro_platform.node_parameters import (check_params_file, load_params_file, load_yaml_text,
+                                           MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES)
 import pytest
 
 HEAD = '/**:\n  ros__parameters:\n'

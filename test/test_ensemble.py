@@ -107,8 +107,8 @@ def test_a_member_whose_state_becomes_non_finite_is_named(monkeypatch):
     this); the error names the member, never a NaN result.
     """
     from gyro_platform.core import ensemble
-    from gyro_platform.core.errors import NonFiniteStateError
     from gyro_platform.core.kernel.layout import C_DRIFT, C_ERRORS
+    from gyro_platform.core.kernel_status import NonFiniteStateError
     made = ensemble._config
 
     def broken(p, member):

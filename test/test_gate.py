@@ -13,10 +13,10 @@ stamps, in order), and states within 1e-12.
 from dataclasses import asdict, replace
 
 from gyro_platform import simulate
-from gyro_platform.core.errors import NonFiniteStateError
 from gyro_platform.core.gate import (ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX, Gate, OTHER,
                                      VELOCITY)
 from gyro_platform.core.kernel import layout as o
+from gyro_platform.core.kernel_status import NonFiniteStateError
 import numpy as np
 import pytest
 from reference.input_gate import GateLimits

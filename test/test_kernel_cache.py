@@ -9,7 +9,7 @@ def _package(root):
     (pkg / 'kernel' / '__pycache__').mkdir(parents=True)
     (pkg / 'kernel' / 'step.py').write_text('@jit\ndef x():\n    return 1\n')
     (pkg / 'kernel' / 'batch.py').write_text('@jit\ndef y():\n    return x()\n')
-    (pkg / 'report.py').write_text('z = 3\n')
+    (pkg / 'bag_report.py').write_text('z = 3\n')
     return pkg
 
 
@@ -21,7 +21,7 @@ def test_a_changed_source_in_another_file_drops_every_cached_kernel(tmp_path):
     cached.write_bytes(b'old machine code')
     assert not purge_stale_cache(str(pkg), stamp)        # nothing changed: kept
     assert cached.exists()
-    (pkg / 'report.py').write_text('z = 4\n')            # no kernel in it: kept
+    (pkg / 'bag_report.py').write_text('z = 4\n')            # no kernel in it: kept
     assert not purge_stale_cache(str(pkg), stamp)
     (pkg / 'kernel' / 'step.py').write_text('@jit\ndef x():\n    return 3\n')  # batch.py not
     assert purge_stale_cache(str(pkg), stamp)

@@ -13,8 +13,8 @@ import os
 import sys
 import types
 
-from gyro_platform.config import BUILTIN_NAMES, NODE_PARAMETERS
 from gyro_platform.core.scenarios import SCENARIOS
+from gyro_platform.node_parameters import BUILTIN_NAMES, NODE_PARAMETERS
 from gyro_platform.ros.base_motion import BASE_MOTION_PARAMETERS
 import pytest
 

@@ -14,8 +14,8 @@ from conftest import REPO, wait_for
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped
 from gyro_platform import simulate
-from gyro_platform.config import core_params, NODE_PARAMETERS
 from gyro_platform.core.scenarios import make_scenario, sample_scenario
+from gyro_platform.node_parameters import core_params, NODE_PARAMETERS
 from gyro_platform.ros.diagnostics import values_of
 from gyro_platform.ros.messages import msg_to_quaternion, seconds_to_stamp, stamp_to_seconds
 import numpy as np

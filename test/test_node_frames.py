@@ -20,7 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import QuaternionStamped, TwistStamped, Vector3Stamped
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import DEFAULTS_KEY
-from gyro_platform.replay import replay
+from gyro_platform.bag_replay import replay
 from gyro_platform.ros.diagnostics import values_of
 from gyro_platform.ros.recording import ASSUMED_KEY
 from nav_msgs.msg import Odometry

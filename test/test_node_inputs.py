@@ -17,8 +17,8 @@ from geometry_msgs.msg import (QuaternionStamped, TwistStamped, TwistWithCovaria
                                Vector3Stamped)
 from gyro_platform import simulate
 from gyro_platform.bag.reader import BagReader
-from gyro_platform.config import core_params, load_params_file
-from gyro_platform.replay import replay
+from gyro_platform.bag_replay import replay
+from gyro_platform.node_parameters import core_params, load_params_file
 from gyro_platform.ros.diagnostics import values_of
 from nav_msgs.msg import Odometry
 import numpy as np

@@ -5,11 +5,11 @@ import os
 
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from gyro_platform import ParameterError, simulate
-from gyro_platform.config import core_params, gate_values, NODE_BY_NAME, NODE_NAME, \
-    NODE_PARAMETERS
 from gyro_platform.core.gate import gate_limits
 from gyro_platform.core.parameters import CORE_PARAMETERS, GATE_PARAMETERS, SYSTEMS
 from gyro_platform.core.scenarios import make_scenario, sample_scenario
+from gyro_platform.node_parameters import (core_params, gate_values, NODE_BY_NAME, NODE_NAME,
+                                           NODE_PARAMETERS)
 from gyro_platform.ros.node import GyroPlatformNode
 from gyro_platform.ros.params import descriptor
 import numpy as np
@@ -198,7 +198,7 @@ def test_input_reliability_sets_the_subscriptions_qos(context):
 def test_frames_change_at_run_time_the_inputs_frame_too(context):
     """frame_id, platform_frame_id, ideal_frame_id: outputs and the input check follow."""
     from geometry_msgs.msg import TwistStamped
-    from gyro_platform.bag.cdr import ERROR, TILT, TILT_ENU
+    from gyro_platform.wire.cdr import ERROR, TILT, TILT_ENU
     from rclpy.serialization import deserialize_message, serialize_message
     node = make_node(context)
     try:

@@ -3,8 +3,8 @@ import math
 
 from gyro_platform import KinematicsError, ParameterError, simulate, Simulator
 from gyro_platform.core import simulator as core_simulator
-from gyro_platform.core.errors import NonFiniteStateError
 from gyro_platform.core.kernel.layout import C_DRIFT, C_ERRORS
+from gyro_platform.core.kernel_status import NonFiniteStateError
 import numpy as np
 from paths import smooth_manoeuvre
 import pytest

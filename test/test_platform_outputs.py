@@ -18,9 +18,9 @@ import math
 from gyro_platform import simulate
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import BagWriter
+from gyro_platform.bag_replay import replay
 from gyro_platform.cli import main
-from gyro_platform.config import core_params, node_values
-from gyro_platform.replay import replay
+from gyro_platform.node_parameters import core_params, node_values
 from mcap.reader import make_reader
 import numpy as np
 import pytest

@@ -15,8 +15,8 @@ import shlex
 import sys
 
 from gyro_platform.cli import main
-from gyro_platform.config import load_params_file, NODE_BY_NAME
 from gyro_platform.core.parameters import markdown_table
+from gyro_platform.node_parameters import load_params_file, NODE_BY_NAME
 from gyro_platform.ros.base_motion import BASE_MOTION_PARAMETERS
 from gyro_platform.ros.usage import readme_tables
 import numpy as np
@@ -120,8 +120,8 @@ def clone(tmp_path, monkeypatch):
     """Return a working directory like a clone after ``make demo``: config/, bags/demo_latest."""
     from geometry_msgs.msg import AccelStamped, TwistStamped
     from gyro_platform.bag.writer import BagWriter
+    from gyro_platform.bag_replay import replay
     from gyro_platform.core.scenarios import make_scenario, sample_scenario
-    from gyro_platform.replay import replay
     from sensor_msgs.msg import NavSatFix
     monkeypatch.chdir(tmp_path)
     os.symlink(os.path.join(REPO, 'config'), 'config')

@@ -1,9 +1,9 @@
 """`gyro-platform replay`: accepts rosbags-written bags, params files, clear errors."""
 from gyro_platform import simulate
 from gyro_platform.bag.reader import BagReader
+from gyro_platform.bag_replay import replay
 from gyro_platform.cli import main
-from gyro_platform.config import core_params, load_params_file, node_values
-from gyro_platform.replay import replay
+from gyro_platform.node_parameters import core_params, load_params_file, node_values
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader

@@ -13,8 +13,8 @@ from geometry_msgs.msg import QuaternionStamped, TwistStamped, Vector3Stamped
 from gyro_platform import simulate
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import BagWriter
-from gyro_platform.config import core_params, load_params_file
-from gyro_platform.replay import replay
+from gyro_platform.bag_replay import replay
+from gyro_platform.node_parameters import core_params, load_params_file
 import numpy as np
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import deserialize_message

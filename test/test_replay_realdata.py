@@ -17,9 +17,9 @@ from bag_fuzz import (_records_of, mcap_files, OP_CHUNK, parse_mcap, serialize,
 from conftest import VENV_BIN, wait_for
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import DEFAULTS_KEY, INCOMPLETE_KEY
+from gyro_platform.bag_replay import (INPUT_TF_TOPIC, LOG_OFFSET_KEY, LOSSES_KEY, replay,
+                                      ReplayInterrupted)
 from gyro_platform.cli import main
-from gyro_platform.replay import (INPUT_TF_TOPIC, LOG_OFFSET_KEY, LOSSES_KEY, replay,
-                                  ReplayInterrupted)
 import numpy as np
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer

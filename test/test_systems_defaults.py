@@ -3,9 +3,9 @@ import glob
 import os
 
 from gyro_platform import ParameterError, simulate
-from gyro_platform.config import core_params, load_params_file
 from gyro_platform.core.parameters import SYSTEMS
 from gyro_platform.core.scenarios import make_scenario, sample_scenario
+from gyro_platform.node_parameters import core_params, load_params_file
 import numpy as np
 import pytest
 
@@ -90,7 +90,7 @@ def test_config_file_predicts_its_period(system):
     2π√(R/g) for every Schuler-tuned system, none for the top (and it says why).
     """
     import math
-    from gyro_platform.report import predicted_period
+    from gyro_platform.bag_report import predicted_period
     values = core_params(load_params_file(os.path.join(CONFIG, f'{system}.yaml')))
     period, why = predicted_period(values)
     g = values['gravity']

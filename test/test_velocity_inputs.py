@@ -13,10 +13,10 @@ converted by hand (scipy's rotations, not the package's).
 from gyro_platform import simulate
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import PARAMETERS_KEY
+from gyro_platform.bag_replay import replay
+from gyro_platform.bag_report import report
 from gyro_platform.cli import main
-from gyro_platform.config import core_params, load_params_file, node_values
-from gyro_platform.replay import replay
-from gyro_platform.report import report
+from gyro_platform.node_parameters import core_params, load_params_file, node_values
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
@@ -417,7 +417,7 @@ def merge_acceleration(robot, path, stamps, acc):
 
 def test_campaign_base_motion_of_an_odometry_bag(tmp_path, motion):
     """``gyro-platform sweep --bag`` reads an Odometry velocity as the replay does."""
-    from gyro_platform.campaign import bag_motion
+    from gyro_platform.campaign_runner import bag_motion
     stamps, attitude, body = motion
     robot = write_robot_bag(tmp_path / 'robot', stamps, (heading(-45.0) * attitude).as_quat(),
                             body, big_endian_every=4)

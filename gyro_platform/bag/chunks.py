@@ -17,15 +17,14 @@ from __future__ import annotations
 
 from typing import Callable
 
-from gyro_platform.bag.cdr import (ANY_FRAME, BAD_QUATERNION, CORRUPT, decode_at, DECODED,
-                                   FOREIGN, IMU_VALUES, NAVSATFIX, NO_ROTATION, put_platform,
-                                   put_u32, put_u64, STAMPED_VECTOR, u16, u64, WRONG_FRAME)
 from gyro_platform.bag.data_section import (MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA,
                                             parse_channel, parse_schema, Records)
-from gyro_platform.bag.errors import BagReadError, channel_redeclared
-from gyro_platform.core.gate import (ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX, OTHER,
-                                     VELOCITY)
+from gyro_platform.bag.read_errors import BagReadError, channel_redeclared
+from gyro_platform.core.gate import ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX, OTHER, VELOCITY
 from gyro_platform.core.kernel.jit import jit, jit_inline
+from gyro_platform.wire.cdr import (ANY_FRAME, BAD_QUATERNION, CORRUPT, decode_at, DECODED,
+                                    FOREIGN, IMU_VALUES, NAVSATFIX, NO_ROTATION, put_platform,
+                                    put_u32, put_u64, STAMPED_VECTOR, u16, u64, WRONG_FRAME)
 import numpy as np
 
 OP_MESSAGE_INDEX = 7
@@ -42,12 +41,12 @@ def decode_records(buf, op, off, length, count, chan_kind, chan_layout, rot, fra
     Turn the Message records among records [0, count) into events; return their count.
 
     chan_kind[channel id]: SKIP (not read), OTHER (copied), VELOCITY, ACCELERATION, FIX;
-    chan_layout[channel id]: the :mod:`gyro_platform.bag.cdr` layout to decode, ``rot`` the
+    chan_layout[channel id]: the :mod:`gyro_platform.wire.cdr` layout to decode, ``rot`` the
     odom frame's heading rotation (ODOMETRY).  Per event: the record index, channel, log
     time, kind, and for the gate's inputs the stamp and the values with the decode status.  A
     Message record too short for its header is CORRUPT; an Odometry with a bad orientation
     becomes a BAD_ORIENTATION event (values: the quaternion's norm), a velocity or
-    acceleration in a frame not ``frames`` allows (:func:`gyro_platform.bag.cdr.input_frames`)
+    acceleration in a frame not ``frames`` allows (:func:`gyro_platform.wire.cdr.input_frames`)
     a BAD_FRAME event, for the gate to count.
     """
     tmp8 = np.empty(8, dtype=np.uint8)
@@ -105,10 +104,10 @@ class ChunkDecoder:
     file
         For error messages.
     rot
-        (cos, sin) of the odom frame's heading (:func:`gyro_platform.bag.cdr.heading_rotation`)
+        (cos, sin) of the odom frame's heading (:func:`gyro_platform.wire.cdr.heading_rotation`)
         for an ODOMETRY layout.
     frames
-        The frames the inputs may name (:func:`gyro_platform.bag.cdr.input_frames`; default:
+        The frames the inputs may name (:func:`gyro_platform.wire.cdr.input_frames`; default:
         any).
 
     ``topic_of`` maps channel ids to topics; ``unknown_channel`` counts messages whose

@@ -27,9 +27,9 @@ import struct
 from typing import Iterator
 import zlib
 
-from gyro_platform.bag.cdr import u16, u64
-from gyro_platform.bag.errors import BagReadError
+from gyro_platform.bag.read_errors import BagReadError
 from gyro_platform.core.kernel.jit import jit
+from gyro_platform.wire.cdr import u16, u64
 import numpy as np
 
 MAGIC = b'\x89MCAP0\r\n'

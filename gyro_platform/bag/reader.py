@@ -15,8 +15,8 @@ from typing import Iterable, Iterator, NamedTuple
 
 from gyro_platform.bag.data_section import (DataSection, MAGIC, message_fields, OP_CHANNEL,
                                             OP_MESSAGE, OP_SCHEMA, parse_channel, parse_schema)
-from gyro_platform.bag.errors import BagReadError, channel_redeclared
-from gyro_platform.bag.schemas import message_class, SchemaError
+from gyro_platform.bag.read_errors import BagReadError, channel_redeclared
+from gyro_platform.wire.schemas import message_class, SchemaError
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Statistics

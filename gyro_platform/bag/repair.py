@@ -18,10 +18,10 @@ from dataclasses import dataclass, field
 import os
 import re
 
-from gyro_platform.bag.data_section import (DataSection, message_fields, OP_CHANNEL,
-                                            OP_MESSAGE, OP_METADATA, OP_SCHEMA, parse_channel,
-                                            parse_metadata, parse_schema)
-from gyro_platform.bag.errors import BagReadError
+from gyro_platform.bag.data_section import (DataSection, message_fields, OP_CHANNEL, OP_MESSAGE,
+                                            OP_METADATA, OP_SCHEMA, parse_channel, parse_metadata,
+                                            parse_schema)
+from gyro_platform.bag.read_errors import BagReadError
 from gyro_platform.bag.reader import check_complete, read_summary, regular_file, resolve_files
 from gyro_platform.bag.writer import (bag_metadata, CHUNK_SIZE, free_name, REPAIRED_KEY,
                                       write_metadata_yaml)

@@ -30,9 +30,9 @@ from typing import Any, BinaryIO
 import zlib
 
 from gyro_platform.bag.data_section import MAGIC
-from gyro_platform.bag.qos import qos_profile_dict, qos_yaml
-from gyro_platform.bag.schemas import (full_definition, SchemaError,  # noqa: F401
-                                       split_type, type_hash)
+from gyro_platform.wire.qos import qos_profile_dict, qos_yaml
+from gyro_platform.wire.schemas import (full_definition, SchemaError,  # noqa: F401
+                                        split_type, type_hash)
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata,

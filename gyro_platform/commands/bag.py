@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import os
 
-from gyro_platform.bag.errors import BagReadError
+from gyro_platform.bag.read_errors import BagReadError
 from gyro_platform.bag.repair import mcap_files, metadata_problem, repair_bag
 
 

@@ -4,7 +4,8 @@
 Each error source the parameters switch on (disturbance torque, white torque, constant drift,
 Gauss-Markov bias, angle random walk) runs alone, then all together, over the same base
 motion (a built-in scenario or a bag), in one compiled ensemble
-(:func:`gyro_platform.budget.error_budget`).  Prints a table of each source's contribution
+(:func:`gyro_platform.core.error_budget.error_budget`).  Prints a table of each source's
+contribution
 to the tilt and to the azimuth error (max and RMS, in arcsec or arcmin), the root-sum-square
 of the parts beside the all-sources run, and writes into a fresh ``bags/budget_<time>`` (or
 ``-o DIR``, which must not exist) ``budget.csv`` (the table in rad) and ``budget.png``:
@@ -16,12 +17,12 @@ import argparse
 import csv
 import os
 
-from gyro_platform.bag.errors import BagReadError
+from gyro_platform.bag.read_errors import BagReadError
 from gyro_platform.bag.writer import BagExistsError
-from gyro_platform.budget import Budget, budget_runs, error_budget
 from gyro_platform.commands.motion import add_motion_arguments, motion_of, motion_samples
 from gyro_platform.commands.sweep import BAGS, fresh_directory
-from gyro_platform.config import core_params, load_params_file
+from gyro_platform.core.error_budget import Budget, budget_runs, error_budget
+from gyro_platform.node_parameters import core_params, load_params_file
 from gyro_platform.progress import ElapsedBar
 from gyro_platform.units import tilt_unit
 import numpy as np

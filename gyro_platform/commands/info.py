@@ -18,7 +18,7 @@ from gyro_platform.bag.data_section import (DataSection, MESSAGE_HEAD, OP_CHANNE
                                             OP_SCHEMA, parse_channel, parse_schema)
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import INCOMPLETE_KEY
-from gyro_platform.report import gate_counters, input_summary, no_input_spans
+from gyro_platform.bag_report import gate_counters, input_summary, no_input_spans
 import numpy as np
 
 DIAGNOSTICS_TOPIC = '/diagnostics'

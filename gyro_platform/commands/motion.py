@@ -3,7 +3,7 @@ The base motion of the commands that simulate many platforms at once (sweep, bud
 
 A built-in scenario of :mod:`gyro_platform.core.scenarios` sampled at ``--rate`` for
 ``--duration``, or the base motion of a bag (``--bag``), read once as arrays
-(:func:`gyro_platform.campaign.bag_motion`).
+(:func:`gyro_platform.campaign_runner.bag_motion`).
 """
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import dataclasses
 import math
 import os
 
-from gyro_platform.campaign import bag_motion, scenario_motion
-from gyro_platform.core.campaign import BaseMotion
+from gyro_platform.campaign_runner import bag_motion, scenario_motion
+from gyro_platform.core.campaign_batches import BaseMotion
 from gyro_platform.core.parameters import ParameterError, ParamSpec
 from gyro_platform.core.scenarios import SCENARIOS
 

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import sys
 
-from gyro_platform.bag.errors import BagReadError
-from gyro_platform.config import load_params_file
+from gyro_platform.bag.read_errors import BagReadError
 from gyro_platform.core.parameters import ParameterError
+from gyro_platform.node_parameters import load_params_file
 
 
 def add_parser(subparsers) -> None:
@@ -44,7 +44,7 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     """Run the simulator over a bag's base motion and write an output bag."""
     try:
-        from gyro_platform.replay import replay   # heavy (the kernels): only when it runs
+        from gyro_platform.bag_replay import replay   # heavy (the kernels): only when it runs
     except KeyboardInterrupt:
         raise KeyboardInterrupt('interrupted before the replay began: no output written') \
             from None

@@ -24,7 +24,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     """Print the summary table of a bag and write its plots."""
-    from gyro_platform.report import report   # heavy (matplotlib): only when it runs
+    from gyro_platform.bag_report import report   # heavy (matplotlib): only when it runs
     result = report(args.bag, args.output, orientation_topic=args.tilt_topic,
                     fix_topic=args.fix_topic, velocity_topic=args.velocity_topic)
     print(result.table())

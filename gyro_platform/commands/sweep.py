@@ -1,7 +1,7 @@
 """
 ``gyro-platform sweep``: a Monte Carlo of initial tilts, or a sweep of one parameter.
 
-Runs a campaign (:func:`gyro_platform.campaign.run_campaign`) over a built-in scenario of
+Runs a campaign (:func:`gyro_platform.campaign_runner.run_campaign`) over a built-in scenario of
 :mod:`gyro_platform.core.scenarios` or the base motion of a bag: in this process, on
 ``--workers N`` local worker processes, or on the Dask scheduler at ``--scheduler ADDRESS``.
 Everything goes into a campaign directory, by default a fresh ``bags/sweep_<YYYYmmdd-HHMMSS>``
@@ -19,14 +19,13 @@ import os
 import sys
 import time
 
-from gyro_platform.campaign import (CampaignMismatchError, DEFAULT_BATCH_SIZE,
-                                    DEFAULT_ENVELOPE_POINTS, Members, run_campaign)
+from gyro_platform.campaign_runner import (CampaignMismatchError, DEFAULT_BATCH_SIZE,
+                                           DEFAULT_ENVELOPE_POINTS, Members, run_campaign)
 from gyro_platform.commands.motion import (add_motion_arguments, check_memory, motion_of,
                                            motion_samples, motion_title, option_spec)
-from gyro_platform.config import core_params, load_params_file
-from gyro_platform.core.campaign import batch_bounds, PERCENTILE_ERROR
-from gyro_platform.core.parameters import (CORE_BY_NAME, CORE_PARAMETERS, ParameterError,
-                                           ParamSpec)
+from gyro_platform.core.campaign_batches import batch_bounds, PERCENTILE_ERROR
+from gyro_platform.core.parameters import CORE_BY_NAME, CORE_PARAMETERS, ParameterError, ParamSpec
+from gyro_platform.node_parameters import core_params, load_params_file
 from gyro_platform.progress import progress_bar
 from gyro_platform.units import tilt_unit
 import numpy as np

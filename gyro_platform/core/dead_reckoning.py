@@ -8,9 +8,9 @@ pivot are one computation.
 """
 from __future__ import annotations
 
-from gyro_platform.core.errors import kernel_error
 from gyro_platform.core.kernel.batch import reckon
 from gyro_platform.core.kernel.layout import M_ERRVAL, make_config, new_memory
+from gyro_platform.core.kernel_status import kernel_error
 from gyro_platform.core.parameters import EARTH_RADIUS, validate_params
 from gyro_platform.core.simulator import sample_arrays
 from gyro_platform.core.systems import build_system

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gyro_platform.core.errors import kernel_error, NonFiniteStateError
 from gyro_platform.core.kernel import batch
 from gyro_platform.core.kernel.layout import (C_FORM, C_IDEAL, C_NEED_DARBOUX, C_SPIN_LAW,
                                               C_TRIHEDRON, C_TWO_H, KIN_SIZE, make_config,
                                               new_memory, NOISE_SIZE, STAGES)
+from gyro_platform.core.kernel_status import kernel_error, NonFiniteStateError
 from gyro_platform.core.parameters import CORE_BY_NAME, ParameterError, validate_params
 from gyro_platform.core.simulator import sample_arrays
 from gyro_platform.core.systems import build_system

@@ -36,14 +36,15 @@ limits are the GATE_PARAMETERS of :mod:`gyro_platform.core.parameters`):
   threshold, is followed by a later fix for the same sample, or is pushed out of a full buffer
   or by a restart applies to nothing and is ``stale_fix`` (said by :attr:`Gate.last_notice`);
 * a state that became non-finite (the model broke down; inputs are finite) stops the gate:
-  :class:`~gyro_platform.core.errors.NonFiniteStateError` naming the sample's stamp, raised by
+  :class:`~gyro_platform.core.kernel_status.NonFiniteStateError` naming the sample's stamp,
+  raised by
   this and every later call, never a NaN output;
 * a velocity that came as an Odometry whose pose orientation is not finite or not a unit
-  quaternion (event kind BAD_ORIENTATION, decoded so by :mod:`gyro_platform.bag.cdr`; its
+  quaternion (event kind BAD_ORIENTATION, decoded so by :mod:`gyro_platform.wire.cdr`; its
   value the quaternion's norm) is rejected (``rejected_orientation``) after the stamp check,
   like a non-finite velocity: nothing else changes;
 * a velocity or acceleration whose header names a frame its numbers cannot be in (event kind
-  BAD_FRAME, decoded so by :mod:`gyro_platform.bag.cdr`): rejected (``rejected_frame``) after
+  BAD_FRAME, decoded so by :mod:`gyro_platform.wire.cdr`): rejected (``rejected_frame``) after
   the stamp check, nothing else changes.
 
 Pairing: an acceleration pairs with the velocity of the same stamp.  Once any acceleration has
@@ -75,12 +76,12 @@ from __future__ import annotations
 
 import math
 
-from gyro_platform.core.errors import kernel_message, NonFiniteStateError
 from gyro_platform.core.kernel.jit import jit, jit_inline
-from gyro_platform.core.kernel.layout import (C_RADIUS, ERR_NONFINITE, LATITUDE_LIMIT_DEG,
-                                              M_COUNT, M_ERRVAL, M_SEEDED, make_config,
-                                              new_memory, O_LAT, O_LON, OK, OUT_SIZE)
+from gyro_platform.core.kernel.layout import (C_RADIUS, ERR_NONFINITE, LATITUDE_LIMIT_DEG, M_COUNT,
+                                              M_ERRVAL, M_SEEDED, make_config, new_memory, O_LAT,
+                                              O_LON, OK, OUT_SIZE)
 from gyro_platform.core.kernel.step import checked_step, config_tuple
+from gyro_platform.core.kernel_status import kernel_message, NonFiniteStateError
 from gyro_platform.core.parameters import GATE_PARAMETERS, validate_params
 from gyro_platform.core.simulator import PlatformState
 from gyro_platform.core.systems import build_system
@@ -94,7 +95,7 @@ STATUS_NO_FIX = -1            # sensor_msgs/NavSatStatus.STATUS_NO_FIX: the fix 
 NS_PER_S = 1_000_000_000
 ACCEL_BUFFER = 64             # accelerations waiting for their velocity
 # an Odometry orientation q is used when | |q| - 1 | <= this (then normalised), else the message
-# is a BAD_ORIENTATION event: the rule the decoders apply (gyro_platform.bag.cdr)
+# is a BAD_ORIENTATION event: the rule the decoders apply (gyro_platform.wire.cdr)
 QUATERNION_TOLERANCE = 1e-3
 
 FIX_BUFFER = 16               # fixes waiting for the velocity sample of their stamp

@@ -16,13 +16,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gyro_platform.core.errors import kernel_error
 from gyro_platform.core.kernel.batch import run_samples
-from gyro_platform.core.kernel.layout import (
-    M_ERRVAL, M_SEEDED, M_STARTED, M_Y, make_config, new_memory, O_ANG, O_ERR, O_F, O_H, O_LAT,
-    O_LON, O_N, O_NORM, O_ORI, O_T, O_TILT, O_W, OUT_SIZE, STATE_SIZE, Y_PSI,
-)
+from gyro_platform.core.kernel.layout import (M_ERRVAL, M_SEEDED, M_STARTED, M_Y, make_config,
+                                              new_memory, O_ANG, O_ERR, O_F, O_H, O_LAT, O_LON,
+                                              O_N, O_NORM, O_ORI, O_T, O_TILT, O_W, OUT_SIZE,
+                                              STATE_SIZE, Y_PSI)
 from gyro_platform.core.kernel.step import sample_step
+from gyro_platform.core.kernel_status import kernel_error
 from gyro_platform.core.parameters import validate_params
 from gyro_platform.core.systems import build_system
 import numpy as np

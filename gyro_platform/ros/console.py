@@ -50,7 +50,7 @@ def assumption_lines(values: dict) -> dict[str, str]:
 def wrong_type_line(topic: str, offered: list[str], expected: str,
                     parameter: str | None) -> str:
     """Return a line naming an input's publishers of another type and the parameter to set."""
-    from gyro_platform.topics import VELOCITY_INPUTS
+    from gyro_platform.wire.topics import VELOCITY_INPUTS
     text = (f"{topic} has a publisher of {', '.join(offered)}, the node subscribes "
             f'{expected}: it cannot match')
     fits = [name for name, t in VELOCITY_INPUTS.items() if t in offered]

@@ -5,7 +5,7 @@ Stamps are int64 nanoseconds in the core: ``builtin_interfaces/msg/Time`` <-> ns
 bit (sec, nanosec = divmod(ns, 1e9), so nanosec is in [0, 1e9) for negative stamps too).
 
 Quaternions: the core is scalar-first, ``(w, x, y, z)``; ``geometry_msgs/msg/Quaternion`` is
-``(x, y, z, w)``.  The outputs are written in that order by ``gyro_platform.bag.cdr``
+``(x, y, z, w)``.  The outputs are written in that order by ``gyro_platform.wire.cdr``
 (``put_platform``, the one place the order changes on the way out); :func:`msg_to_quaternion`
 is the way back in, for readers of the outputs.
 """

@@ -11,7 +11,7 @@ Subscriptions (relative names, volatile, keep last ``input_depth``, best effort 
 ``input_reliability`` says)
     ``base/velocity`` of the type ``velocity_input`` says: TwistStamped or
     TwistWithCovarianceStamped (ENU), or nav_msgs/Odometry (its twist rotated into ENU by
-    the pose orientation and ``odometry_heading``; see :mod:`gyro_platform.bag.cdr`);
+    the pose orientation and ``odometry_heading``; see :mod:`gyro_platform.wire.cdr`);
     ``base/acceleration`` AccelStamped (optional), ``base/fix`` NavSatFix (optional; fixes
     with status NO_FIX are ignored, UNKNOWN used).  A velocity or acceleration whose
     header.frame_id is neither empty nor ``frame_id`` (``odom_frame_id`` for an Odometry) is
@@ -45,30 +45,31 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, QuaternionStamped, Vector3Stamped
-from gyro_platform.bag.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN, frame_id_of,
-                                   heading_rotation, input_frames, PlatformEncoder,
-                                   STAMPED_VECTOR, TF, WRONG_FRAME)
-from gyro_platform.bag.inputs import foreign_decoder, INPUT_LAYOUTS
-from gyro_platform.bag.schemas import full_definition, message_class
-from gyro_platform.config import (core_params, gate_values, imu_covariances, input_frame_names,
-                                  NODE_BY_NAME, NODE_NAME, NODE_PARAMETERS)
+from gyro_platform.core.error_sources import Applied, applied, mean_applied
 from gyro_platform.core.gate import ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX, Gate, VELOCITY
-from gyro_platform.core.instrument_errors import Applied, applied, mean_applied
 from gyro_platform.core.kernel.layout import (C_ERRORS, O_ANG, O_F, O_H, O_N, O_NORM, O_ORI,
                                               O_TILT, O_W, OUT_SIZE)
 from gyro_platform.core.parameters import ParameterError
-from gyro_platform.ros.console import (assumption_lines, start_lines, status_line,
-                                       summary_lines, wrong_type_line)
+from gyro_platform.node_parameters import (core_params, gate_values, imu_covariances,
+                                           input_frame_names, NODE_BY_NAME, NODE_NAME,
+                                           NODE_PARAMETERS)
+from gyro_platform.ros.console import (assumption_lines, start_lines, status_line, summary_lines,
+                                       wrong_type_line)
 from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
 from gyro_platform.ros.early_interrupt import still_starting
 from gyro_platform.ros.params import declare_node_parameters, unknown_overrides
 from gyro_platform.ros.process import EXIT_FAILURE, run_process, say, spin
 from gyro_platform.ros.recording import NodeRecording
 from gyro_platform.ros.usage import non_ros_args, parser as usage_parser
-from gyro_platform.topics import (ACCELERATION_TOPIC, ACCELERATION_TYPE, DIAGNOSTICS_TOPIC,
-                                  DIAGNOSTICS_TYPE, FIX_TOPIC, FIX_TYPE, OUTPUT_QOS,
-                                  PLATFORM_TOPICS, PLATFORM_TYPES, TF_MSG_TEXT, TF_TOPIC,
-                                  TF_TYPE, VELOCITY_INPUTS, VELOCITY_TOPIC)
+from gyro_platform.wire.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN, frame_id_of,
+                                    heading_rotation, input_frames, PlatformEncoder,
+                                    STAMPED_VECTOR, TF, WRONG_FRAME)
+from gyro_platform.wire.inputs import foreign_decoder, INPUT_LAYOUTS
+from gyro_platform.wire.schemas import full_definition, message_class
+from gyro_platform.wire.topics import (ACCELERATION_TOPIC, ACCELERATION_TYPE, DIAGNOSTICS_TOPIC,
+                                       DIAGNOSTICS_TYPE, FIX_TOPIC, FIX_TYPE, OUTPUT_QOS,
+                                       PLATFORM_TOPICS, PLATFORM_TYPES, TF_MSG_TEXT, TF_TOPIC,
+                                       TF_TYPE, VELOCITY_INPUTS, VELOCITY_TOPIC)
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType

@@ -19,8 +19,8 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from gyro_platform.config import BUILTIN_NAMES, NODE_PARAMETERS
 from gyro_platform.core.parameters import ParameterError, ParamSpec
+from gyro_platform.node_parameters import BUILTIN_NAMES, NODE_PARAMETERS
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterException
 

@@ -13,8 +13,8 @@ import sys
 import time
 from typing import Callable, Sequence
 
-from gyro_platform.config import check_params_file
 from gyro_platform.core.parameters import ParameterError
+from gyro_platform.node_parameters import check_params_file
 from gyro_platform.ros import early_interrupt
 from gyro_platform.ros.usage import non_ros_args
 import rclpy

@@ -107,8 +107,8 @@ def non_ros_args(argv: Sequence[str]) -> list[str]:
 
 def readme_tables() -> dict[str, str]:
     """Return the generated tables of the executables (docs/node.md), by their marker name."""
-    from gyro_platform.config import NODE_OWN_PARAMETERS
     from gyro_platform.core.parameters import GATE_PARAMETERS
+    from gyro_platform.node_parameters import NODE_OWN_PARAMETERS
     from gyro_platform.ros.base_motion import BASE_MOTION_PARAMETERS
     from gyro_platform.ros.recorder import RECORDER_PARAMETERS
     return {'NODE_PARAMETERS': markdown_table(GATE_PARAMETERS + NODE_OWN_PARAMETERS),

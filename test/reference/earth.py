@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
-from gyro_platform.core.errors import KinematicsError  # noqa: F401  (one class)
+from gyro_platform.core.kernel_status import KinematicsError  # noqa: F401  (one class)
 
 # tan φ and 1/cos φ are singular at the poles; the geographic trihedron is undefined there.
 POLAR_LIMIT_DEG = 89.9

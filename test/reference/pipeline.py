@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from gyro_platform.core.errors import KinematicsError, NonFiniteStateError
+from gyro_platform.core.kernel_status import KinematicsError, NonFiniteStateError
 from gyro_platform.core.parameters import ParameterError
 from gyro_platform.core.simulator import PlatformState, Simulator
 from reference.input_gate import GateLimits, InputGate, Sample

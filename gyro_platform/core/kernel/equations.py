@@ -12,7 +12,7 @@ The equations of motion in Rodrigues-Hamilton parameters, scalar-expanded.
   moments C(1.7) (M_y, -M_x) = lm (f_x, f_y), f = A (w1, w2, w3 + g) the specific force.
 
 The instrument errors (disturbance torques, drifts) enter through
-:mod:`gyro_platform.core.kernel.instrument_errors`.
+:mod:`gyro_platform.core.kernel.drift`.
 """
 from __future__ import annotations
 

@@ -68,7 +68,7 @@ OUT_SIZE = 24
 # r0_d, r0_d'); STAGES = the four stages and the step's end
 KIN_SIZE, STAGES = 13, 5
 
-# ---- statuses; the offending value goes to mem[M_ERRVAL] (gyro_platform.core.errors words it)
+# ---- statuses; the offending value goes to mem[M_ERRVAL] (core.kernel_status words it)
 OK = 0
 ERR_POLE = 1              # latitude (rad) beyond LATITUDE_LIMIT_DEG
 ERR_SLOW = 2              # absolute speed (m/s) too low for the Darboux trihedron

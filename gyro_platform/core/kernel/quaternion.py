@@ -3,7 +3,7 @@ Scalar Hamilton quaternion algebra for the kernels, scalar first: λ = (λ0, λ1
 
 i1∘i2 = i3, λ is the active rotation carrying one triad into another, and components
 transform as v_xyz = λ̄∘v∘λ = A v with A = R(λ)ᵀ, the direction cosines C(1.3).  Quaternions
-are tuples of four floats; ROS's (x, y, z, w) order is only in ``gyro_platform.bag.cdr``.
+are tuples of four floats; ROS's (x, y, z, w) order is only in ``gyro_platform.wire.cdr``.
 """
 from __future__ import annotations
 

@@ -15,28 +15,28 @@ from __future__ import annotations
 
 import math
 
-from gyro_platform.core.kernel.equations import (accel_second_order, project_rate,
-                                                 rates_gyrocompass)
-from gyro_platform.core.kernel.instrument_errors import (add_drift, draw_bias, drift_z,
-                                                         inertia, perturb, start_noise,
-                                                         torque_acceleration)
+from gyro_platform.core.kernel.drift import (add_drift, draw_bias, drift_z, inertia, perturb,
+                                             start_noise, torque_acceleration)
+from gyro_platform.core.kernel.equations import accel_second_order, project_rate, rates_gyrocompass
 from gyro_platform.core.kernel.jit import jit, jit_inline
-from gyro_platform.core.kernel.kinematics import (
-    anchor_for, attitude_kinematics, commit_history, degrees_lat_lon, failed_kinematics,
-    first_kinematics, frame_half_angles, hermite, interval_motion, jerk_dependent, keep_caches,
-    kept_kinematics, kinematics, kinematics_at, sincos_near, spin,
-)
-from gyro_platform.core.kernel.layout import (
-    C_A, C_DRIFT, C_ERROR, C_ERROR_RATE, C_ERRORS, C_FORM, C_GRAVITY, C_IDEAL, C_LAT0, C_LM,
-    C_LM_K, C_LON0, C_MAX_STEP, C_RADIUS, C_TORQUE, C_TWO_H, ERR_ACCELERATION,
-    ERR_ANGULAR_MOMENTUM, ERR_FIX, ERR_NONFINITE, ERR_ORDER, ERR_STEPS, ERR_TIME, ERR_VELOCITY,
-    GYROCOMPASS,
-    IDEAL_DARBOUX, LATITUDE_LIMIT_DEG, M_ACCEL, M_COUNT, M_DRIFT_ANGLE, M_ERROR_TIME, M_ERRVAL,
-    M_HAS_ACCEL,
-    M_IMPULSE, M_KIN_VALID, M_LAT0, M_LON0, M_NOISE, M_SEEDED, M_STARTED, M_T, M_V, M_Y,
-    MAX_INTERVAL_STEPS, NOISE_SIZE, O_F, O_H, O_LAT, O_LON, O_N, O_NORM, O_ORI, O_T, O_W, OK,
-    Y_LAT, Y_LON, Y_PSI,
-)
+from gyro_platform.core.kernel.kinematics import (anchor_for, attitude_kinematics, commit_history,
+                                                  degrees_lat_lon, failed_kinematics,
+                                                  first_kinematics, frame_half_angles, hermite,
+                                                  interval_motion, jerk_dependent, keep_caches,
+                                                  kept_kinematics, kinematics, kinematics_at,
+                                                  sincos_near, spin)
+from gyro_platform.core.kernel.layout import (C_A, C_DRIFT, C_ERROR, C_ERROR_RATE, C_ERRORS,
+                                              C_FORM, C_GRAVITY, C_IDEAL, C_LAT0, C_LM, C_LM_K,
+                                              C_LON0, C_MAX_STEP, C_RADIUS, C_TORQUE, C_TWO_H,
+                                              ERR_ACCELERATION, ERR_ANGULAR_MOMENTUM, ERR_FIX,
+                                              ERR_NONFINITE, ERR_ORDER, ERR_STEPS, ERR_TIME,
+                                              ERR_VELOCITY, GYROCOMPASS, IDEAL_DARBOUX,
+                                              LATITUDE_LIMIT_DEG, M_ACCEL, M_COUNT, M_DRIFT_ANGLE,
+                                              M_ERROR_TIME, M_ERRVAL, M_HAS_ACCEL, M_IMPULSE,
+                                              M_KIN_VALID, M_LAT0, M_LON0, M_NOISE, M_SEEDED,
+                                              M_STARTED, M_T, M_V, M_Y, MAX_INTERVAL_STEPS,
+                                              NOISE_SIZE, O_F, O_H, O_LAT, O_LON, O_N, O_NORM,
+                                              O_ORI, O_T, O_W, OK, Y_LAT, Y_LON, Y_PSI)
 from gyro_platform.core.kernel.quaternion import (from_rotation_vector, multiply,
                                                   rotate_to_instrument, swing_twist)
 

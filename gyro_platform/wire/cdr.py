@@ -10,7 +10,7 @@ time, so both write the same bytes.  Output bytes equal rclpy's ``serialize_mess
 for the alignment padding, which is zero here (rclpy leaves it uninitialised).
 
 Decoding returns a status: DECODED, FOREIGN (another encapsulation, e.g. big-endian: the
-caller may ask rclpy: :mod:`gyro_platform.bag.inputs`), CORRUPT (too short, or lengths that
+caller may ask rclpy: :mod:`gyro_platform.wire.inputs`), CORRUPT (too short, or lengths that
 point past the end), BAD_QUATERNION (an Odometry whose pose orientation is not finite or not
 within QUATERNION_TOLERANCE of unit norm: x is its norm, the gate counts it) or WRONG_FRAME (a
 velocity or acceleration whose ``header.frame_id`` is neither empty nor the frame its numbers
@@ -45,7 +45,7 @@ COVARIANCE_BYTES = 8 * 36
 ODOMETRY_ORIENTATION = 24
 ODOMETRY_TWIST = ODOMETRY_ORIENTATION + 32 + COVARIANCE_BYTES
 ODOMETRY_BYTES = ODOMETRY_TWIST + 48 + COVARIANCE_BYTES
-# the messages of a state: those of gyro_platform.topics.PLATFORM_TOPICS, then the TF
+# the messages of a state: those of gyro_platform.wire.topics.PLATFORM_TOPICS, then the TF
 # (tf2_msgs/msg/TFMessage, bags only)
 ORIENTATION, ERROR, TILT, IMU, TILT_ENU, TF = 0, 1, 2, 3, 4, 5
 # the frame ids a state's messages carry: frames[FRAME_ENU] (orientation, tilt_enu, the TF's

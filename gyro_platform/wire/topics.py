@@ -2,7 +2,7 @@
 The node's interface: its topics, their types and QoS, shared by the node and the replay.
 
 Names are relative in the node (remappable, under its namespace) and absolute in bags.  The
-order of :data:`PLATFORM_TOPICS` is the order of :mod:`gyro_platform.bag.cdr`'s ORIENTATION,
+order of :data:`PLATFORM_TOPICS` is the order of :mod:`gyro_platform.wire.cdr`'s ORIENTATION,
 ERROR, TILT, IMU, TILT_ENU; its TF comes after them.
 """
 from __future__ import annotations

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import math
 
-from gyro_platform.core.kernel.layout import (
-    ERR_ACCELERATION, ERR_ANGULAR_MOMENTUM, ERR_FIX, ERR_NONFINITE, ERR_ORDER, ERR_POLE, ERR_SLOW,
-    ERR_STEPS, ERR_TIME, ERR_VELOCITY, LATITUDE_LIMIT_DEG, MAX_INTERVAL_STEPS,
-)
+from gyro_platform.core.kernel.layout import (ERR_ACCELERATION, ERR_ANGULAR_MOMENTUM, ERR_FIX,
+                                              ERR_NONFINITE, ERR_ORDER, ERR_POLE, ERR_SLOW,
+                                              ERR_STEPS, ERR_TIME, ERR_VELOCITY,
+                                              LATITUDE_LIMIT_DEG, MAX_INTERVAL_STEPS)
 from gyro_platform.core.parameters import ParameterError
 
 

@@ -11,7 +11,7 @@ tilt envelope over time (:class:`Envelope`).  A member's numbers depend only on 
 the campaign's inputs: the vectorised member loop does the same arithmetic in every lane, so
 how members are split into batches changes no bit of any member's summary (tested).
 
-The Dask driver that spreads batches over workers is :mod:`gyro_platform.campaign`; nothing
+The Dask driver that spreads batches over workers is :mod:`gyro_platform.campaign_runner`; nothing
 here imports it.
 """
 from __future__ import annotations

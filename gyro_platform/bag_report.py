@@ -31,20 +31,20 @@ from dataclasses import dataclass, field
 import math
 import os
 
-from gyro_platform.bag.cdr import (DECODED, heading_rotation, NAVSATFIX, STAMPED_VECTOR,
-                                   VECTOR3_STAMPED)
 from gyro_platform.bag.chunks import ChunkDecoder
 from gyro_platform.bag.data_section import DataSection, MESSAGE_HEAD
-from gyro_platform.bag.inputs import foreign_decoder, input_layout
 from gyro_platform.bag.reader import BagReader, BagReadError
-from gyro_platform.bag.schemas import message_class
 from gyro_platform.bag.writer import DEFAULTS_KEY, INCOMPLETE_KEY, LOSSES_KEY, PARAMETERS_KEY
-from gyro_platform.config import load_yaml_text, NODE_BY_NAME
 from gyro_platform.core.dead_reckoning import DeadReckoner
 from gyro_platform.core.gate import ACCELERATION, FIX, REJECTIONS, STATUS_NO_FIX, VELOCITY
 from gyro_platform.core.parameters import CORE_BY_NAME, ParameterError, validate_params
 from gyro_platform.core.systems import build_system, schuler_period
+from gyro_platform.node_parameters import load_yaml_text, NODE_BY_NAME
 from gyro_platform.units import tilt_unit
+from gyro_platform.wire.cdr import (DECODED, heading_rotation, NAVSATFIX, STAMPED_VECTOR,
+                                    VECTOR3_STAMPED)
+from gyro_platform.wire.inputs import foreign_decoder, input_layout
+from gyro_platform.wire.schemas import message_class
 import numpy as np
 
 
@@ -53,7 +53,7 @@ BAND_S = (600.0, 4 * 3600.0)
 # ~1e-16), shown as 0: far below any instrument (1e-12 rad = 2e-7 arcsec)
 ROUND_OFF_RAD = 1e-12
 # custom_data key of a replay output: the input gate's counters (YAML mapping), written by
-# gyro_platform.replay after the run
+# gyro_platform.bag_replay after the run
 COUNTERS_KEY = 'gyro_platform.counters'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 MIN_PERIODS = 1.5           # record at least this many Schuler periods to measure the period

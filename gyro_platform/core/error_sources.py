@@ -2,7 +2,7 @@
 The instrument errors seen from Python: what a simulator applied, and the sources of a budget.
 
 The errors themselves are parameters (``gyro_platform.core.parameters.ERROR_PARAMETERS``) and
-act in the kernels (``gyro_platform.core.kernel.instrument_errors``).  Here:
+act in the kernels (``gyro_platform.core.kernel.drift``).  Here:
 
 * :func:`applied` reads the ground truth a simulator's memory keeps since its start: the drift
   angle ∫ε dt, the torque impulse ∫L dt, the time integrated and the current Gauss-Markov
@@ -15,8 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gyro_platform.core.kernel.layout import (M_DRIFT_ANGLE, M_ERROR_TIME, M_IMPULSE,
-                                              M_NOISE)
+from gyro_platform.core.kernel.layout import M_DRIFT_ANGLE, M_ERROR_TIME, M_IMPULSE, M_NOISE
 import numpy as np
 
 # source name -> (its parameters, what it is)

@@ -2,8 +2,8 @@
 The message types each base-motion input takes, how each is decoded, and the rclpy path.
 
 One table, :data:`INPUT_LAYOUTS`, maps each input (the gate's VELOCITY, ACCELERATION, FIX)
-and message type to its :mod:`gyro_platform.bag.cdr` layout.  The node picks the velocity
-type with its parameter ``velocity_input`` (:data:`gyro_platform.topics.VELOCITY_INPUTS`);
+and message type to its :mod:`gyro_platform.wire.cdr` layout.  The node picks the velocity
+type with its parameter ``velocity_input`` (:data:`gyro_platform.wire.topics.VELOCITY_INPUTS`);
 the replay and the report read the type of each topic from the bag (:func:`input_layout`).
 
 Payloads the kernels do not read (another CDR encapsulation, e.g. big-endian) go through
@@ -15,12 +15,12 @@ from __future__ import annotations
 
 from typing import Callable
 
-from gyro_platform.bag.cdr import (ANY_FRAME, BAD_QUATERNION, decode, DECODED, NAVSATFIX,
-                                   ODOMETRY, STAMPED_VECTOR, TWIST_WITH_COVARIANCE, WRONG_FRAME)
-from gyro_platform.bag.schemas import message_class, SchemaError, split_type
 from gyro_platform.core.gate import ACCELERATION, FIX, VELOCITY
-from gyro_platform.topics import (ACCELERATION_TYPE, FIX_TYPE, ODOMETRY_TYPE,
-                                  TWIST_WITH_COVARIANCE_TYPE, VELOCITY_INPUTS, VELOCITY_TYPE)
+from gyro_platform.wire.cdr import (ANY_FRAME, BAD_QUATERNION, decode, DECODED, NAVSATFIX,
+                                    ODOMETRY, STAMPED_VECTOR, TWIST_WITH_COVARIANCE, WRONG_FRAME)
+from gyro_platform.wire.schemas import message_class, SchemaError, split_type
+from gyro_platform.wire.topics import (ACCELERATION_TYPE, FIX_TYPE, ODOMETRY_TYPE,
+                                       TWIST_WITH_COVARIANCE_TYPE, VELOCITY_INPUTS, VELOCITY_TYPE)
 import numpy as np
 
 INPUT_LAYOUTS: dict[int, dict[str, int]] = {
@@ -59,9 +59,9 @@ def foreign_decoder(msg_type: str, layout: int, rot: np.ndarray,
     Make ``decode(data) -> (status, stamp ns, x, y, z)`` or None, for foreign CDR payloads.
 
     ``status`` is DECODED, BAD_QUATERNION (an Odometry whose orientation is unusable) or
-    WRONG_FRAME (a frame_id ``frames`` does not allow: :func:`gyro_platform.bag.cdr.input_frames`);
-    None when rclpy cannot read the payload either (or the type is not installed).  rclpy is
-    imported on the first call.
+    WRONG_FRAME (a frame_id ``frames`` does not allow:
+    :func:`~gyro_platform.wire.cdr.input_frames`); None when rclpy cannot read the payload
+    either (or the type is not installed).  rclpy is imported on the first call.
     """
     state: dict = {}
 

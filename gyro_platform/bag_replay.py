@@ -32,25 +32,23 @@ import shutil
 import sys
 import time
 
-from gyro_platform.bag.cdr import heading_rotation, input_frames, message_size, platform_frames
 from gyro_platform.bag.chunks import (ACCELERATION, build_chunk, ChunkDecoder, Events, FIX,
-                                      INDEX_HEAD, MESSAGE_HEAD, message_indexes, OTHER,
-                                      VELOCITY)
+                                      INDEX_HEAD, MESSAGE_HEAD, message_indexes, OTHER, VELOCITY)
 from gyro_platform.bag.data_section import DataSection
-from gyro_platform.bag.inputs import (accepted_types, canonical_type, foreign_decoder,
-                                      input_layout, INPUT_NAMES, VELOCITY_INPUT_OF_TYPE)
 from gyro_platform.bag.interrupt import finish_incomplete, StopSignals
 from gyro_platform.bag.reader import BagInfo, BagReader, BagReadError, file_metadata
-from gyro_platform.bag.schemas import full_definition, SchemaError
-from gyro_platform.bag.writer import (BagExistsError, ChunkWriter, DEFAULTS_KEY,
-                                      INCOMPLETE_KEY, LOG_OFFSET_KEY, LOSSES_KEY,
-                                      PARAMETERS_KEY, REPAIRED_KEY)
-from gyro_platform.config import (core_params, gate_values, imu_covariances, input_frame_names,
-                                  node_values)
+from gyro_platform.bag.writer import (BagExistsError, ChunkWriter, DEFAULTS_KEY, INCOMPLETE_KEY,
+                                      LOG_OFFSET_KEY, LOSSES_KEY, PARAMETERS_KEY, REPAIRED_KEY)
 from gyro_platform.core.gate import COUNTERS, Gate, REJECTIONS
-from gyro_platform.topics import (absolute, ACCELERATION_TYPE, FIX_TYPE, ODOMETRY_TYPE,
-                                  OUTPUT_QOS, PLATFORM_TOPICS, PLATFORM_TYPES, TF_MSG_TEXT,
-                                  TF_TOPIC, TF_TYPE)
+from gyro_platform.node_parameters import (core_params, gate_values, imu_covariances,
+                                           input_frame_names, node_values)
+from gyro_platform.wire.cdr import heading_rotation, input_frames, message_size, platform_frames
+from gyro_platform.wire.inputs import (accepted_types, canonical_type, foreign_decoder,
+                                       input_layout, INPUT_NAMES, VELOCITY_INPUT_OF_TYPE)
+from gyro_platform.wire.schemas import full_definition, SchemaError
+from gyro_platform.wire.topics import (absolute, ACCELERATION_TYPE, FIX_TYPE, ODOMETRY_TYPE,
+                                       OUTPUT_QOS, PLATFORM_TOPICS, PLATFORM_TYPES, TF_MSG_TEXT,
+                                       TF_TOPIC, TF_TYPE)
 import numpy as np
 import yaml
 
@@ -178,7 +176,7 @@ def input_types(info: BagInfo, path: str, topics: dict[int, str],
     """
     Detect the message type of each base-motion topic of a bag; return gate kind -> type.
 
-    Every type :data:`gyro_platform.bag.inputs.INPUT_LAYOUTS` takes is accepted (the velocity
+    Every type :data:`gyro_platform.wire.inputs.INPUT_LAYOUTS` takes is accepted (the velocity
     as TwistStamped, TwistWithCovarianceStamped or Odometry).  The velocity topic, and every
     topic of ``named`` (the kinds the user named), must be in the bag; an acceleration or fix
     topic left at its default that the summary does not list gets the node's type
@@ -225,9 +223,10 @@ def replay(input_path: str, output_path: str, params: dict | None = None, *,
     input_path, output_path
         The input bag (folder or .mcap) and the new output bag folder.
     params
-        Node parameter values (``gyro_platform.config.NODE_PARAMETERS``: the simulator's, the
-        gate's limits, ``frame_id``, ``odometry_heading``), e.g. from
-        :func:`gyro_platform.config.load_params_file`; missing ones take the node's defaults
+        Node parameter values (``gyro_platform.node_parameters.NODE_PARAMETERS``: the
+        simulator's, the gate's limits, ``frame_id``, ``odometry_heading``), e.g. from
+        :func:`gyro_platform.node_parameters.load_params_file`; missing ones take the node's
+        defaults
         (those that matter for the bag are said: :attr:`ReplaySummary.defaults`).
         ``velocity_input`` is not read: the type of the velocity topic in the bag says it
         (the output's stored parameters carry the detected one).

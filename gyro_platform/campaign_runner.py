@@ -3,9 +3,10 @@ Monte Carlo campaigns on Dask: members in batches over one base motion, on any c
 
 :func:`run_campaign` splits the members into batches of consecutive indices, runs each batch
 with the compiled :func:`~gyro_platform.core.ensemble.simulate_ensemble` where Dask puts it
-(:func:`gyro_platform.core.campaign.run_batch`), and reduces it there: per member the summary
+(:func:`gyro_platform.core.campaign_batches.run_batch`), and reduces it there: per member the
+summary
 of an ``EnsembleResult``, per batch the tilt envelope on a decimated time grid
-(:class:`~gyro_platform.core.campaign.Envelope`).  The same code runs in this process, on a
+(:class:`~gyro_platform.core.campaign_batches.Envelope`).  The same code runs in this process, on a
 ``LocalCluster`` of worker processes, or on any scheduler (a ``dask scheduler`` / ``dask
 worker`` pair, dask-jobqueue's ``SLURMCluster``): pass ``client``, ``scheduler`` or ``workers``.
 
@@ -53,9 +54,9 @@ import threading
 import time
 import zipfile
 
-from gyro_platform.core.campaign import (BaseMotion, batch_bounds, BatchResult, check_members,
-                                         Envelope, envelope_grid, Members, PERCENTILE_ERROR,
-                                         run_batch, SUMMARY_FIELDS)
+from gyro_platform.core.campaign_batches import (BaseMotion, batch_bounds, BatchResult,
+                                                 check_members, Envelope, envelope_grid, Members,
+                                                 PERCENTILE_ERROR, run_batch, SUMMARY_FIELDS)
 from gyro_platform.core.parameters import validate_params
 from gyro_platform.core.scenarios import make_scenario, sample_scenario
 import numpy as np
@@ -93,9 +94,9 @@ class CampaignResult:
     """
     A finished campaign, read back from its directory.
 
-    ``member_index`` (M,); ``summary``: :data:`~gyro_platform.core.campaign.SUMMARY_FIELDS`
+    ``member_index`` (M,); ``summary``: :data:`~gyro_platform.core.campaign_batches.SUMMARY_FIELDS`
     name -> (M, ...) array (rad, s, quaternions); ``envelope``: the merged
-    :class:`~gyro_platform.core.campaign.Envelope` (None without one); ``tilt`` (M, N) rad
+    :class:`~gyro_platform.core.campaign_batches.Envelope` (None without one); ``tilt`` (M, N) rad
     only with keep_tilt.  ``batches_run`` / ``batches_skipped``: batches this call ran and
     found already finished; ``batches_recomputed``: batch index -> why its file was not
     trusted (damaged, missing, misplaced), among ``batches_run``; ``wall_s``: this call's wall
@@ -141,9 +142,9 @@ def bag_motion(path: str, velocity_topic: str = '/base/velocity',
     stamps must increase strictly and every message must decode: a bag with resets or
     rejected samples is for ``gyro-platform replay``.
     """
-    from gyro_platform.bag.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN,
-                                       heading_rotation, ODOMETRY)
-    from gyro_platform.bag.inputs import accepted_types, foreign_decoder, input_layout
+    from gyro_platform.wire.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN,
+                                        heading_rotation, ODOMETRY)
+    from gyro_platform.wire.inputs import accepted_types, foreign_decoder, input_layout
     from gyro_platform.bag.reader import BagReader   # mcap and rclpy: only for bags
     from gyro_platform.core.gate import ACCELERATION, FIX, VELOCITY
     stamps, velocity, accel, fixes = [], [], {}, []

@@ -18,7 +18,7 @@ from typing import Any
 
 from gyro_platform.core.parameters import (CORE_PARAMETERS, GATE_PARAMETERS, ParameterError,
                                            ParamSpec)
-from gyro_platform.topics import VELOCITY_INPUTS
+from gyro_platform.wire.topics import VELOCITY_INPUTS
 import yaml
 
 NODE_NAME = 'gyro_platform_node'

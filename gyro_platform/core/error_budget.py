@@ -2,7 +2,7 @@
 Error budgets: each instrument error source alone, then all together, over one base motion.
 
 :func:`error_budget` runs one compiled ensemble: a member per error source switched on in the
-parameters (the others off, :func:`gyro_platform.core.instrument_errors.alone`) and one with
+parameters (the others off, :func:`gyro_platform.core.error_sources.alone`) and one with
 all of them.  Every member draws the same random stream (the same ``noise_seed`` and member
 index), so a random source has the same realisation alone and among the others: what each
 source contributes is its own, and for sources that act independently (small errors, linear
@@ -17,9 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
-from gyro_platform.core.campaign import BaseMotion
+from gyro_platform.core.campaign_batches import BaseMotion
 from gyro_platform.core.ensemble import simulate_ensemble
-from gyro_platform.core.instrument_errors import active_sources, alone, SOURCES, ZERO
+from gyro_platform.core.error_sources import active_sources, alone, SOURCES, ZERO
 from gyro_platform.core.parameters import ParameterError, validate_params
 import numpy as np
 
