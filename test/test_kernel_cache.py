@@ -1,7 +1,7 @@
 """numba's cache is dropped whole when any source of the package changes (jit.py)."""
 import os
 
-from gyro_platform.core.kernel.jit import purge_stale_cache, sources_fingerprint
+from gyro_platform.jit import purge_stale_cache, sources_fingerprint
 
 
 def _package(root):
@@ -31,7 +31,7 @@ def test_a_changed_source_in_another_file_drops_every_cached_kernel(tmp_path):
 
 
 def test_the_installed_package_has_its_fingerprint():
-    import gyro_platform.core.kernel.jit as jit
+    import gyro_platform.jit as jit
     assert jit.HAVE_NUMBA, 'requirements.txt pins numba'
     with open(jit._FINGERPRINT) as f:
         assert f.read().strip() == sources_fingerprint()

@@ -21,7 +21,7 @@ from gyro_platform.bag.data_section import (MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE
                                             parse_channel, parse_schema, Records)
 from gyro_platform.bag.read_errors import BagReadError, channel_redeclared
 from gyro_platform.core.gate import ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX, OTHER, VELOCITY
-from gyro_platform.core.kernel.jit import jit, jit_inline
+from gyro_platform.jit import jit, jit_inline
 from gyro_platform.wire.cdr import (ANY_FRAME, BAD_QUATERNION, CORRUPT, decode_at, DECODED,
                                     FOREIGN, IMU_VALUES, NAVSATFIX, NO_ROTATION, put_platform,
                                     put_u32, put_u64, STAMPED_VECTOR, u16, u64, WRONG_FRAME)

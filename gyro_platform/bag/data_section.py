@@ -28,7 +28,7 @@ from typing import Iterator
 import zlib
 
 from gyro_platform.bag.read_errors import BagReadError
-from gyro_platform.core.kernel.jit import jit
+from gyro_platform.jit import jit
 from gyro_platform.wire.cdr import u16, u64
 import numpy as np
 

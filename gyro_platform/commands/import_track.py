@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import sys
 
-from gyro_platform.track_import import (import_track, MAX_ACCELERATION, MAX_SPEED,
-                                        parse_columns, SPEED_UNITS, TIME_UNITS, TrackError)
+from gyro_platform.track_import import (import_track, MAX_ACCELERATION, MAX_SPEED, parse_columns,
+                                        SPEED_UNITS, TIME_UNITS, TrackError)
 
 MAX_WARNINGS = 10     # rows reported one by one; the rest are counted in the summary
 

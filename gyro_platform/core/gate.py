@@ -76,7 +76,6 @@ from __future__ import annotations
 
 import math
 
-from gyro_platform.core.kernel.jit import jit, jit_inline
 from gyro_platform.core.kernel.layout import (C_RADIUS, ERR_NONFINITE, LATITUDE_LIMIT_DEG, M_COUNT,
                                               M_ERRVAL, M_SEEDED, make_config, new_memory, O_LAT,
                                               O_LON, OK, OUT_SIZE)
@@ -85,6 +84,7 @@ from gyro_platform.core.kernel_status import kernel_message, NonFiniteStateError
 from gyro_platform.core.parameters import GATE_PARAMETERS, validate_params
 from gyro_platform.core.simulator import PlatformState
 from gyro_platform.core.systems import build_system
+from gyro_platform.jit import jit, jit_inline
 import numpy as np
 
 # event kinds; FIX values are (latitude, longitude, NavSatStatus.status); BAD_ORIENTATION: a

@@ -28,9 +28,9 @@ from __future__ import annotations
 import math
 
 from gyro_platform.core.gate import QUATERNION_TOLERANCE
-from gyro_platform.core.kernel.jit import jit, jit_inline
 from gyro_platform.core.kernel.layout import O_ANG, O_ERR, O_F, O_ORI, O_TILT, O_W
 from gyro_platform.core.kernel.quaternion import swing_twist
+from gyro_platform.jit import jit, jit_inline
 import numpy as np
 
 DECODED, FOREIGN, CORRUPT, BAD_QUATERNION, WRONG_FRAME = 0, 1, 2, 3, 4

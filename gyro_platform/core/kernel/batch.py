@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 from gyro_platform.core.kernel.drift import drift_z
-from gyro_platform.core.kernel.jit import jit, jit_inline, jit_parallel, prange
 from gyro_platform.core.kernel.kinematics import attitude_kinematics, degrees_lat_lon
 from gyro_platform.core.kernel.layout import (C_ERRORS, C_FORM, CFG_SIZE, GYROCOMPASS, KIN_SIZE,
                                               M_COUNT, M_ERRVAL, M_STARTED, M_T, NOISE_SIZE, OK,
@@ -23,6 +22,7 @@ from gyro_platform.core.kernel.step import (attitude_step, begin_sample, check_s
                                             checked_step, config_tuple, end_sample, error_step,
                                             first_attitude, initial_attitude_state, outputs,
                                             track_step)
+from gyro_platform.jit import jit, jit_inline, jit_parallel, prange
 import numpy as np
 
 # per-sample track information of an ensemble block (info rows)

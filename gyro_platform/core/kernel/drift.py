@@ -39,11 +39,11 @@ from __future__ import annotations
 
 import math
 
-from gyro_platform.core.kernel.jit import jit_inline
 from gyro_platform.core.kernel.layout import (C_ARW, C_BIAS_SIGMA, C_BIAS_TIME, C_DRIFT, C_LM,
                                               C_LM_K, C_MEMBER, C_SEED, C_TORQUE, C_TORQUE_NOISE)
 from gyro_platform.core.kernel.quaternion import (from_rotation_vector, multiply,
                                                   rotate_to_instrument)
+from gyro_platform.jit import jit_inline
 
 MASK = 0xFFFFFFFF
 TWO_PI = 2.0 * math.pi

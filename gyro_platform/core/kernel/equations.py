@@ -16,8 +16,8 @@ The instrument errors (disturbance torques, drifts) enter through
 """
 from __future__ import annotations
 
-from gyro_platform.core.kernel.jit import jit_inline
 from gyro_platform.core.kernel.quaternion import rotate_to_instrument
+from gyro_platform.jit import jit_inline
 
 
 @jit_inline

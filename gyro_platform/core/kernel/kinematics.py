@@ -22,14 +22,15 @@ from __future__ import annotations
 
 import math
 
-from gyro_platform.core.kernel.jit import jit, jit_inline
-from gyro_platform.core.kernel.layout import (
-    ANCHOR_SIZE, AZIMUTH_FREE, C_EARTH_RATE, C_IDEAL, C_INV_RADIUS, C_NEED_DARBOUX, C_RADIUS,
-    C_SPIN_LAW, C_SPIN_RATE, C_TRIHEDRON, DARBOUX, ERR_POLE, ERR_SLOW, FIXED, GEOGRAPHIC,
-    HISTORY, IDEAL_AZIMUTH_FREE, IDEAL_DARBOUX, LATITUDE_LIMIT, M_ACCEL, M_ANCHOR,
-    M_ANCHOR_VALID, M_COUNT, M_HAS_ACCEL, M_KIN, M_KIN_VALID, M_T, M_V, M_WORK_T, M_WORK_V,
-    MIN_SPEED2, OK, SPIN_DARBOUX,
-)
+from gyro_platform.core.kernel.layout import (ANCHOR_SIZE, AZIMUTH_FREE, C_EARTH_RATE, C_IDEAL,
+                                              C_INV_RADIUS, C_NEED_DARBOUX, C_RADIUS, C_SPIN_LAW,
+                                              C_SPIN_RATE, C_TRIHEDRON, DARBOUX, ERR_POLE,
+                                              ERR_SLOW, FIXED, GEOGRAPHIC, HISTORY,
+                                              IDEAL_AZIMUTH_FREE, IDEAL_DARBOUX, LATITUDE_LIMIT,
+                                              M_ACCEL, M_ANCHOR, M_ANCHOR_VALID, M_COUNT,
+                                              M_HAS_ACCEL, M_KIN, M_KIN_VALID, M_T, M_V, M_WORK_T,
+                                              M_WORK_V, MIN_SPEED2, OK, SPIN_DARBOUX)
+from gyro_platform.jit import jit, jit_inline
 
 NAN = math.nan
 ANCHOR_REACH = 5e-4  # rad: RK4 stages stay well within sincos_near's 1e-3 series range

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from gyro_platform.core.kernel.jit import jit, jit_inline
+from gyro_platform.jit import jit, jit_inline
 
 
 @jit

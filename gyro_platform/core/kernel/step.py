@@ -18,7 +18,6 @@ import math
 from gyro_platform.core.kernel.drift import (add_drift, draw_bias, drift_z, inertia, perturb,
                                              start_noise, torque_acceleration)
 from gyro_platform.core.kernel.equations import accel_second_order, project_rate, rates_gyrocompass
-from gyro_platform.core.kernel.jit import jit, jit_inline
 from gyro_platform.core.kernel.kinematics import (anchor_for, attitude_kinematics, commit_history,
                                                   degrees_lat_lon, failed_kinematics,
                                                   first_kinematics, frame_half_angles, hermite,
@@ -39,6 +38,7 @@ from gyro_platform.core.kernel.layout import (C_A, C_DRIFT, C_ERROR, C_ERROR_RAT
                                               O_ORI, O_T, O_W, OK, Y_LAT, Y_LON, Y_PSI)
 from gyro_platform.core.kernel.quaternion import (from_rotation_vector, multiply,
                                                   rotate_to_instrument, swing_twist)
+from gyro_platform.jit import jit, jit_inline
 
 NAN = math.nan
 NO_KIN = (NAN,) * 13

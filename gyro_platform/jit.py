@@ -26,7 +26,7 @@ except ImportError as _exc:  # the plain-Python fallback
     _WHY = str(_exc)
 
 HAVE_NUMBA = numba is not None
-_PACKAGE = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+_PACKAGE = os.path.dirname(os.path.abspath(__file__))
 _FINGERPRINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '__pycache__',
                             'kernel_sources.sha256')
 
