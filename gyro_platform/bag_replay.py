@@ -32,27 +32,30 @@ import shutil
 import sys
 import time
 
-from gyro_platform.bag.chunks import (ACCELERATION, build_chunk, ChunkDecoder, Events, FIX,
-                                      INDEX_HEAD, MESSAGE_HEAD, message_indexes, OTHER, VELOCITY)
-from gyro_platform.bag.data_section import DataSection
+from gyro_platform.bag.chunks import INDEX_HEAD, MAX_CHANNELS, message_indexes
+from gyro_platform.bag.data_section import DataSection, MESSAGE_HEAD, RECORD_HEAD
 from gyro_platform.bag.interrupt import finish_incomplete, StopSignals
 from gyro_platform.bag.reader import BagInfo, BagReader, BagReadError, file_metadata
+from gyro_platform.bag.schemas import full_definition, SchemaError
 from gyro_platform.bag.writer import (BagExistsError, ChunkWriter, DEFAULTS_KEY, INCOMPLETE_KEY,
                                       LOG_OFFSET_KEY, LOSSES_KEY, PARAMETERS_KEY, REPAIRED_KEY)
-from gyro_platform.core.gate import COUNTERS, Gate, REJECTIONS
+from gyro_platform.core.gate import (ACCELERATION, COUNTERS, FIX, Gate, OTHER, REJECTIONS,
+                                     VELOCITY)
 from gyro_platform.node_parameters import (core_params, gate_values, imu_covariances,
                                            input_frame_names, node_values)
-from gyro_platform.wire.cdr import heading_rotation, input_frames, message_size, platform_frames
-from gyro_platform.wire.inputs import (accepted_types, canonical_type, foreign_decoder,
-                                       input_layout, INPUT_NAMES, VELOCITY_INPUT_OF_TYPE)
-from gyro_platform.wire.schemas import full_definition, SchemaError
-from gyro_platform.wire.topics import (absolute, ACCELERATION_TYPE, FIX_TYPE, ODOMETRY_TYPE,
-                                       OUTPUT_QOS, PLATFORM_TOPICS, PLATFORM_TYPES, TF_MSG_TEXT,
-                                       TF_TOPIC, TF_TYPE)
+from gyro_platform.pipeline import input_decoders, output_frames
+from gyro_platform.wire.cdr import heading_rotation, input_frames, message_size
+from gyro_platform.wire.chunk_builder import build_chunk
+from gyro_platform.wire.chunk_decoder import ChunkDecoder, Events
+from gyro_platform.wire.inputs import (accepted_types, canonical_type, input_layout,
+                                       INPUT_NAMES, VELOCITY_INPUT_OF_TYPE)
+from gyro_platform.wire.outputs import OUTPUT_QOS, OUTPUTS, TF_TOPIC
+from gyro_platform.wire.topics import ACCELERATION_TYPE, FIX_TYPE, ODOMETRY_TYPE
 import numpy as np
 import yaml
 
-OUTPUT_TOPICS = tuple(absolute(t) for t in PLATFORM_TOPICS) + (TF_TOPIC,)
+# the topics of a state's messages in the output, in the order of their encoder's messages
+OUTPUT_TOPICS = tuple(out.bag_topic for out in OUTPUTS)
 DEFAULT_TOPICS = {VELOCITY: '/base/velocity', ACCELERATION: '/base/acceleration',
                   FIX: '/base/fix'}
 # the input's /tf, copied apart from the platform's (a robot's tree would mix with ours)
@@ -395,14 +398,13 @@ def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topi
          progress, stop: StopSignals) -> None:
     rot = heading_rotation(values['odometry_heading'])
     frames = input_frames(*input_frame_names(values))      # as the node takes them
-    kinds = {topics[kind]: (kind, input_layout(kind, msg_type))
-             for kind, msg_type in types.items()}
-    fallback = {kind: foreign_decoder(msg_type, input_layout(kind, msg_type), rot, frames)
-                for kind, msg_type in types.items()}
+    decoders = input_decoders(types, rot, frames)      # as the node decodes them
+    kinds = {topics[kind]: (kind, dec.layout) for kind, dec in decoders.items()}
+    fallback = {kind: dec.foreign for kind, dec in decoders.items()}
     # what this replay writes replaces the input's: the platform topics, and /tf when the
     # input is a bag of ours (a replay's output, or the node's recording: it holds
     # /platform/*); a robot's /tf is copied apart, as INPUT_TF_TOPIC
-    replaced = set(OUTPUT_TOPICS[:-1])
+    replaced = {out.bag_topic for out in OUTPUTS if out.published}
     of_ours = PARAMETERS_KEY in reader.custom_data() or any(t in info.topics for t in replaced)
     if TF_TOPIC in info.topics and of_ours:
         replaced.add(TF_TOPIC)
@@ -425,17 +427,19 @@ def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topi
                                                 t.definition, t.type_hash)
         except SchemaError as err:       # no definition here nor in the bag
             summary.uncopied_why[t.name] = str(err)
-    ours: dict[str, int] = {}
-    for topic, msg_type in zip(OUTPUT_TOPICS, PLATFORM_TYPES):
-        ours[topic] = writer.add_topic(topic, msg_type, OUTPUT_QOS)
-    if tf:
-        try:
-            ours[TF_TOPIC] = writer.add_topic(TF_TOPIC, TF_TYPE, OUTPUT_QOS,
-                                              full_definition(TF_TYPE, TF_MSG_TEXT))
-        except ValueError as err:            # another /tf of another type in the output
-            summary.tf_skipped = f'/tf not written: {err}'
-    builder = _ChunkBuilder(writer, values, np.array([ours.get(t, -1)
-                                                      for t in OUTPUT_TOPICS]),
+    ours: dict[int, int] = {}            # output message -> its channel in the output
+    for out in OUTPUTS:
+        if out.published:
+            ours[out.message] = writer.add_topic(out.bag_topic, out.msg_type, OUTPUT_QOS)
+        elif tf:
+            try:
+                ours[out.message] = writer.add_topic(out.bag_topic, out.msg_type, OUTPUT_QOS,
+                                                     full_definition(out.msg_type,
+                                                                     out.definition))
+            except ValueError as err:            # another /tf of another type in the output
+                summary.tf_skipped = f'/tf not written: {err}'
+    builder = _ChunkBuilder(writer, values, np.array([ours.get(out.message, -1)
+                                                      for out in OUTPUTS]),
                             len(copy_ids) + len(ours))
     bar = _progress_bar(info.message_count, progress)
     t0 = time.perf_counter()
@@ -443,8 +447,8 @@ def _run(reader: BagReader, info: BagInfo, gate: Gate, writer: ChunkWriter, topi
         summary.summary_count = info.message_count
         for file in reader.files:
             decoder = ChunkDecoder(kinds, fallback, file, rot, frames)
-            chan_out = np.full(65536, -1, dtype=np.int64)
-            velocity_chan = np.zeros(65536, dtype=bool)
+            chan_out = np.full(MAX_CHANNELS, -1, dtype=np.int64)
+            velocity_chan = np.zeros(MAX_CHANNELS, dtype=bool)
             section = DataSection(file)
             for records in section.buffers():
                 if stop.signal is not None:
@@ -498,15 +502,13 @@ class _ChunkBuilder:
     def __init__(self, writer: ChunkWriter, values: dict, out_channels: np.ndarray,
                  n_channels: int):
         self.writer = writer
-        self.frames = platform_frames(values['frame_id'], values['platform_frame_id'],
-                                      values['ideal_frame_id'])
+        self.frames = output_frames(values)
         self.cov = np.array(imu_covariances(values))
         self.out_channels = out_channels.astype(np.int64)
         self.n_channels = n_channels
         self.log_offset: int | None = None    # outputs' log time - stamp (None: not yet known)
         lens = [len(f) for f in self.frames]
-        self.per_state = sum(MESSAGE_HEAD + message_size(w, lens)
-                             for w in range(len(OUTPUT_TOPICS)))
+        self.per_state = sum(MESSAGE_HEAD + message_size(out.message, lens) for out in OUTPUTS)
         self._empty = Events()
         for name, dtype in (('off', np.int64), ('length', np.int64), ('rec', np.int64),
                             ('chan', np.int64), ('log', np.int64)):
@@ -518,7 +520,7 @@ class _ChunkBuilder:
         n = ev.count
         chans = ev.chan[:n]
         copied = (chans >= 0) & (chan_out[np.maximum(chans, 0)] >= 0)
-        copy_bytes = int((ev.length[ev.rec[:n]][copied] + 9).sum())
+        copy_bytes = int((ev.length[ev.rec[:n]][copied] + RECORD_HEAD).sum())
         out = np.empty(copy_bytes + released.count * self.per_state, dtype=np.uint8)
         m_cap = int(copied.sum()) + len(self.out_channels) * released.count
         idx_chan = np.empty(m_cap, dtype=np.int64)

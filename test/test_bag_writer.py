@@ -3,8 +3,8 @@ import os
 import time
 
 from geometry_msgs.msg import QuaternionStamped, TwistStamped
+from gyro_platform.bag.schemas import full_definition, type_hash
 from gyro_platform.bag.writer import BagExistsError, BagWriteError, BagWriter
-from gyro_platform.wire.schemas import full_definition, type_hash
 from mcap.reader import make_reader
 import pytest
 from rclpy.qos import qos_profile_sensor_data, QoSProfile
@@ -153,7 +153,7 @@ def test_write_after_close_is_counted_as_dropped(tmp_path):
 
 
 def test_unknown_type_is_a_clear_error(tmp_path):
-    from gyro_platform.wire.schemas import SchemaError
+    from gyro_platform.bag.schemas import SchemaError
     with BagWriter(tmp_path / 'b') as w:
         with pytest.raises(SchemaError, match='no .msg file'):
             w.add_topic('/x', 'nonexistent_msgs/msg/Foo', None)

@@ -18,10 +18,10 @@ import sys
 
 from conftest import child_env
 from gyro_platform.bag.reader import BagReader
+from gyro_platform.bag.schemas import split_type
 from gyro_platform.bag.writer import BagWriter
 from gyro_platform.bag_replay import replay
 from gyro_platform.node_parameters import node_values
-from gyro_platform.wire.schemas import split_type
 from mcap.reader import make_reader
 import pytest
 from rosbags.highlevel import AnyReader

@@ -17,10 +17,10 @@ from gyro_platform import simulate
 from gyro_platform.core.scenarios import make_scenario, sample_scenario
 from gyro_platform.node_parameters import core_params, NODE_PARAMETERS
 from gyro_platform.ros.diagnostics import values_of
-from gyro_platform.ros.messages import msg_to_quaternion, seconds_to_stamp, stamp_to_seconds
 import numpy as np
 import pytest
 from rclpy.qos import qos_profile_sensor_data
+from ros_stamps import msg_to_quaternion, seconds_to_stamp, stamp_to_seconds
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import NavSatFix
 import yaml

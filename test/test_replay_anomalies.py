@@ -18,7 +18,7 @@ from gyro_platform.bag_replay import OUTPUT_TOPICS, replay
 from gyro_platform.core.gate import ACCELERATION, FIX, Gate, VELOCITY
 from gyro_platform.node_parameters import core_params, gate_values, imu_covariances, node_values
 from gyro_platform.wire.cdr import decode, DECODED, NAVSATFIX, PlatformEncoder, STAMPED_VECTOR
-from gyro_platform.wire.topics import PLATFORM_TYPES, TF_TYPE
+from gyro_platform.wire.outputs import PLATFORM_TYPES, TF_TYPE
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np

@@ -29,16 +29,20 @@ import zlib
 
 from gyro_platform.bag.read_errors import BagReadError
 from gyro_platform.jit import jit
-from gyro_platform.wire.cdr import u16, u64
+from gyro_platform.little_endian import u16, u64
 import numpy as np
 
 MAGIC = b'\x89MCAP0\r\n'
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
 OP_MESSAGE_INDEX, OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 7, 9, 0x0C, 0x0F
-MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8        # opcode, length, channel, sequence, log, publish
+RECORD_HEAD = 1 + 8                         # opcode, body length
+# a Message body before its data: channel, sequence, log time, publish time
+MESSAGE_FIELDS = 2 + 4 + 8 + 8
+MESSAGE_HEAD = RECORD_HEAD + MESSAGE_FIELDS  # a Message record before its data
 # records with a place at the top level of a data section, and their smallest body
 _TOP_LEVEL = {OP_HEADER: 8, OP_SCHEMA: 2 + 4 + 4 + 4, OP_CHANNEL: 2 + 2 + 4 + 4 + 4,
-              OP_MESSAGE: 22, OP_CHUNK: 8 + 8 + 8 + 4 + 4 + 8, OP_MESSAGE_INDEX: 2 + 4,
+              OP_MESSAGE: MESSAGE_FIELDS, OP_CHUNK: 8 + 8 + 8 + 4 + 4 + 8,
+              OP_MESSAGE_INDEX: 2 + 4,
               OP_ATTACHMENT: 0, OP_METADATA: 0}
 _IN_CHUNK = (OP_SCHEMA, OP_CHANNEL, OP_MESSAGE)
 _RECORD_HEAD = struct.Struct('<BQ')
@@ -150,11 +154,12 @@ def parse_metadata(data: bytes, off: int, length: int) -> tuple[str, dict]:
 
 
 def message_fields(records: Records, r: int) -> tuple[int, int, bytes]:
-    """Return Message record ``r``'s (channel id, log time, data) (body >= 22 bytes)."""
+    """Return Message record ``r``'s (channel id, log time, data) (body >= MESSAGE_FIELDS)."""
     o = int(records.off[r])
     cid = int(u16(records.buf, o + 9))
     log_time = int.from_bytes(records.data[o + 15:o + 23], 'little')
-    return cid, log_time, records.data[o + MESSAGE_HEAD:o + 9 + int(records.length[r])]
+    return cid, log_time, records.data[o + MESSAGE_HEAD:o + RECORD_HEAD
+                                       + int(records.length[r])]
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
@@ -319,6 +324,6 @@ class DataSection:
                 f'in a data section ({ops}) in {self.file}: skipped')
 
 
-__all__ = ['DataSection', 'MAGIC', 'MESSAGE_HEAD', 'OP_CHANNEL', 'OP_CHUNK', 'OP_MESSAGE',
-           'OP_METADATA', 'OP_SCHEMA', 'Records', 'message_fields', 'parse_channel',
+__all__ = ['DataSection', 'MAGIC', 'MESSAGE_FIELDS', 'MESSAGE_HEAD', 'OP_CHANNEL', 'OP_CHUNK',
+           'OP_MESSAGE', 'OP_METADATA', 'OP_SCHEMA', 'Records', 'message_fields', 'parse_channel',
            'parse_metadata', 'parse_schema', 'scan', 'scan_records']

@@ -16,7 +16,7 @@ from typing import Iterable, Iterator, NamedTuple
 from gyro_platform.bag.data_section import (DataSection, MAGIC, message_fields, OP_CHANNEL,
                                             OP_MESSAGE, OP_SCHEMA, parse_channel, parse_schema)
 from gyro_platform.bag.read_errors import BagReadError, channel_redeclared
-from gyro_platform.wire.schemas import message_class, SchemaError
+from gyro_platform.bag.schemas import message_class, SchemaError
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Statistics
@@ -299,10 +299,5 @@ def read_summary(file: str) -> dict | None:
             'schemas': summary.schemas}
 
 
-def read_messages(path: str, topics: Iterable[str] | None = None):
-    """Shorthand: ``BagReader(path).messages(topics)``."""
-    return BagReader(path).messages(topics)
-
-
 __all__ = ['BagInfo', 'BagReadError', 'BagReader', 'TopicInfo', 'check_complete',
-           'file_metadata', 'read_messages', 'regular_file', 'resolve_files']
+           'file_metadata', 'regular_file', 'resolve_files']

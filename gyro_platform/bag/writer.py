@@ -11,8 +11,8 @@ folder, the topics, the failure state, the metadata):
   recorder.  Chunks are small (64 KiB) and flushed at least every ``flush_period_s``, so a
   SIGKILLed recorder loses about one flush period at most (``gyro-platform bag repair``
   rebuilds the file).
-* :class:`ChunkWriter` stores prebuilt chunks (:func:`gyro_platform.bag.chunks.build_chunk`):
-  the replay.
+* :class:`ChunkWriter` stores prebuilt chunks (the replay's:
+  :func:`gyro_platform.wire.chunk_builder.build_chunk`).
 
 Nothing recorded is lost silently: an I/O error (disk full, EIO, unwritable path) never
 raises from ``write`` or ``close``; the writer enters a failed state, keeps ``error`` and
@@ -30,9 +30,9 @@ from typing import Any, BinaryIO
 import zlib
 
 from gyro_platform.bag.data_section import MAGIC
-from gyro_platform.wire.qos import qos_profile_dict, qos_yaml
-from gyro_platform.wire.schemas import (full_definition, SchemaError,  # noqa: F401
-                                        split_type, type_hash)
+from gyro_platform.bag.qos import qos_profile_dict, qos_yaml
+from gyro_platform.bag.schemas import (full_definition, SchemaError,  # noqa: F401
+                                       split_type, type_hash)
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata,

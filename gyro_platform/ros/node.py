@@ -1,11 +1,12 @@
 """
 ``gyro_platform_node``: base motion in, platform orientation and error out.
 
-A thin rclpy front end over the core's :class:`~gyro_platform.core.gate.Gate` (the input gate
-feeding the streaming simulator, exactly what the offline replay runs).  No physics here:
-message bytes -> gate -> message bytes.  Inputs are taken raw and decoded by the same CDR
-kernels the replay uses; outputs are published as the CDR bytes the replay writes, so a
-recording of the node and a replay of its inputs hold the same bytes.
+A thin rclpy shell over :class:`~gyro_platform.pipeline.PlatformPipeline` (decode, the core's
+input gate feeding the streaming simulator, encode: exactly what the offline replay runs).
+No physics and no message meaning here: it subscribes raw, hands each message's bytes to the
+pipeline, and publishes and records the CDR bytes it returns, the bytes the replay writes, so
+a recording of the node and a replay of its inputs hold the same bytes.  Its topics, types
+and QoS are :data:`gyro_platform.wire.outputs.OUTPUTS`.
 
 Subscriptions (relative names, volatile, keep last ``input_depth``, best effort or reliable as
 ``input_reliability`` says)
@@ -44,15 +45,14 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import AccelStamped, QuaternionStamped, Vector3Stamped
+from gyro_platform.bag.schemas import full_definition, message_class
 from gyro_platform.core.error_sources import Applied, applied, mean_applied
-from gyro_platform.core.gate import ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX, Gate, VELOCITY
-from gyro_platform.core.kernel.layout import (C_ERRORS, O_ANG, O_F, O_H, O_N, O_NORM, O_ORI,
-                                              O_TILT, O_W, OUT_SIZE)
+from gyro_platform.core.gate import ACCELERATION, BAD_FRAME, FIX, VELOCITY
 from gyro_platform.core.parameters import ParameterError
-from gyro_platform.node_parameters import (core_params, gate_values, imu_covariances,
-                                           input_frame_names, NODE_BY_NAME, NODE_NAME,
+from gyro_platform.node_parameters import (input_frame_names, NODE_BY_NAME, NODE_NAME,
                                            NODE_PARAMETERS)
+from gyro_platform.pipeline import (errors_on, PlatformPipeline, step_figures, tilt_of,
+                                    warm_up)
 from gyro_platform.ros.console import (assumption_lines, start_lines, status_line, summary_lines,
                                        wrong_type_line)
 from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
@@ -61,15 +61,10 @@ from gyro_platform.ros.params import declare_node_parameters, unknown_overrides
 from gyro_platform.ros.process import EXIT_FAILURE, run_process, say, spin
 from gyro_platform.ros.recording import NodeRecording
 from gyro_platform.ros.usage import non_ros_args, parser as usage_parser
-from gyro_platform.wire.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN, frame_id_of,
-                                    heading_rotation, input_frames, PlatformEncoder,
-                                    STAMPED_VECTOR, TF, WRONG_FRAME)
-from gyro_platform.wire.inputs import foreign_decoder, INPUT_LAYOUTS
-from gyro_platform.wire.schemas import full_definition, message_class
+from gyro_platform.wire.cdr import frame_id_of, input_frames, PlatformEncoder
+from gyro_platform.wire.outputs import OUTPUT_QOS, OUTPUTS, PUBLISHED, TF_TOPIC
 from gyro_platform.wire.topics import (ACCELERATION_TOPIC, ACCELERATION_TYPE, DIAGNOSTICS_TOPIC,
-                                       DIAGNOSTICS_TYPE, FIX_TOPIC, FIX_TYPE, OUTPUT_QOS,
-                                       PLATFORM_TOPICS, PLATFORM_TYPES, TF_MSG_TEXT, TF_TOPIC,
-                                       TF_TYPE, VELOCITY_INPUTS, VELOCITY_TOPIC)
+                                       DIAGNOSTICS_TYPE, FIX_TOPIC, FIX_TYPE, VELOCITY_TOPIC)
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -78,16 +73,12 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
-from sensor_msgs.msg import Imu, NavSatFix
 
 OUTPUT_QOS_PROFILE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=OUTPUT_QOS['depth'],
                                 reliability=ReliabilityPolicy.RELIABLE,
                                 durability=DurabilityPolicy.VOLATILE)
 FLUSH_PERIOD_S = 1.0
 LOG_THROTTLE_S = 2.0
-_PLATFORM_CLASSES = (QuaternionStamped, QuaternionStamped, Vector3Stamped, Imu, Vector3Stamped)
-# the slots of the output vector the messages carry: checked finite before any is built
-_PUBLISHED_SLOTS = np.r_[O_ORI:O_ANG + 3, O_W:O_F + 3]
 _RELIABILITY = {'best_effort': ReliabilityPolicy.BEST_EFFORT,
                 'reliable': ReliabilityPolicy.RELIABLE}
 _FRAMES = ('frame_id', 'platform_frame_id', 'ideal_frame_id')
@@ -117,34 +108,34 @@ class GyroPlatformNode(Node):
         self.uses_events_executor = bool(events_executor or self.values['use_events_executor'])
         # a Ctrl-C inside numba's cache loading prints llvmlite's ignored traceback instead
         with still_starting():
-            self.gate = Gate(core_params(self.values), gate_values(self.values))
-            _warm_up(core_params(self.values), gate_values(self.values))
+            self.pipeline = PlatformPipeline(self.values)
+            warm_up(self.values)
+        self.gate = self.pipeline.gate
+        self.rot = self.pipeline.rot
         for name in _FRAMES:
             setattr(self, name, self.values[name])
-        self.encoder = self._encoder()
-        self.frames = input_frames(*input_frame_names(self.values))
         self.record_tf = self.values['record_tf']
-        # base/velocity: the type velocity_input names; each input: (layout, rclpy fallback)
-        self.velocity_type = VELOCITY_INPUTS[self.values['velocity_input']]
-        self.rot = heading_rotation(self.values['odometry_heading'])
-        types = {VELOCITY: self.velocity_type, ACCELERATION: ACCELERATION_TYPE, FIX: FIX_TYPE}
-        self._decoding = {}
-        for kind, msg_type in types.items():
-            layout = INPUT_LAYOUTS[kind][msg_type]
-            self._decoding[kind] = (layout, foreign_decoder(msg_type, layout, self.rot,
-                                                            self.frames))
+        # base/velocity: the type velocity_input names
+        self.velocity_type = self.pipeline.types[VELOCITY]
         self._expected_types = {kind: (msg_type, 'velocity_input' if kind == VELOCITY else None)
-                                for kind, msg_type in types.items()}
+                                for kind, msg_type in self.pipeline.types.items()}
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         # Subscriber counts kept by the matched events: no middleware call per message.
-        self._readers = [0] * len(PLATFORM_TOPICS)
-        self.platform_publishers = [
-            self.create_publisher(cls, topic, OUTPUT_QOS_PROFILE,
-                                  event_callbacks=PublisherEventCallbacks(
-                                      matched=self._on_matched(which)))
-            for which, (cls, topic) in enumerate(zip(_PLATFORM_CLASSES, PLATFORM_TOPICS))]
-        self._platform_names = [pub.topic_name for pub in self.platform_publishers]
+        self._readers = {out.message: 0 for out in PUBLISHED}
+        self.platform_publishers = {
+            out.message: self.create_publisher(
+                message_class(out.msg_type), out.topic, OUTPUT_QOS_PROFILE,
+                event_callbacks=PublisherEventCallbacks(matched=self._on_matched(out.message)))
+            for out in PUBLISHED}
+        # output message -> the topic it is recorded on (resolved names; /tf as it is)
+        self._recorded_names = {out.message: pub.topic_name
+                                for out, pub in zip(PUBLISHED, self.platform_publishers.values())}
+        self._recorded_names.update({out.message: out.topic for out in OUTPUTS
+                                     if not out.published})
+        self._platform_names = [pub.topic_name for pub in self.platform_publishers.values()]
+        # what a recording node builds of every state: the outputs, /tf with record_tf
+        self._recorded_outputs = [out for out in OUTPUTS if out.published or self.record_tf]
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                                      OUTPUT_QOS_PROFILE)
         in_qos = input_qos(self.values['input_depth'], self.values['input_reliability'])
@@ -152,9 +143,10 @@ class GyroPlatformNode(Node):
             message_class(self.velocity_type), VELOCITY_TOPIC, self._on_velocity, in_qos,
             raw=True)
         self.sub_acceleration = self.create_subscription(
-            AccelStamped, ACCELERATION_TOPIC, self._on_acceleration, in_qos, raw=True)
-        self.sub_fix = self.create_subscription(NavSatFix, FIX_TOPIC, self._on_fix, in_qos,
-                                                raw=True)
+            message_class(ACCELERATION_TYPE), ACCELERATION_TOPIC, self._on_acceleration, in_qos,
+            raw=True)
+        self.sub_fix = self.create_subscription(message_class(FIX_TYPE), FIX_TOPIC, self._on_fix,
+                                                in_qos, raw=True)
         self._input_names = {VELOCITY: self.sub_velocity.topic_name,
                              ACCELERATION: self.sub_acceleration.topic_name,
                              FIX: self.sub_fix.topic_name}
@@ -225,13 +217,14 @@ class GyroPlatformNode(Node):
             (self.sub_velocity.topic_name, self.velocity_type, in_qos),
             (self.sub_acceleration.topic_name, ACCELERATION_TYPE, in_qos),
             (self.sub_fix.topic_name, FIX_TYPE, in_qos),
-            *((pub.topic_name, msg_type, OUTPUT_QOS_PROFILE)
-              for pub, msg_type in zip(self.platform_publishers, PLATFORM_TYPES)),
+            *((self._recorded_names[out.message], out.msg_type, OUTPUT_QOS_PROFILE)
+              for out in PUBLISHED),
             (self.pub_diagnostics.topic_name, DIAGNOSTICS_TYPE, OUTPUT_QOS_PROFILE),
         ]
         if self.record_tf:
-            topics.append((TF_TOPIC, TF_TYPE, OUTPUT_QOS_PROFILE,
-                           full_definition(TF_TYPE, TF_MSG_TEXT)))
+            topics += [(self._recorded_names[out.message], out.msg_type, OUTPUT_QOS_PROFILE,
+                        full_definition(out.msg_type, out.definition))
+                       for out in OUTPUTS if not out.published]
         recording = NodeRecording(self.values['bag_path'], topics)
         if recording.error:     # the user asked for a recording: do not run without it
             raise ParameterError('bag_path', recording.error)
@@ -249,9 +242,10 @@ class GyroPlatformNode(Node):
             self._readers[which] = info.current_count
         return matched
 
-    def _encoder(self) -> PlatformEncoder:
-        return PlatformEncoder(self.frame_id, self.platform_frame_id,
-                               imu_covariances(self.values), self.ideal_frame_id)
+    @property
+    def encoder(self) -> PlatformEncoder:
+        """Return the pipeline's encoder of the output messages (frames: the parameters)."""
+        return self.pipeline.encoder
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         for p in params:
@@ -263,13 +257,11 @@ class GyroPlatformNode(Node):
         for p in params:
             if p.name in _FRAMES:
                 setattr(self, p.name, p.value)
-                self.encoder = self._encoder()
+                self.pipeline.set_output_frames(self.frame_id, self.platform_frame_id,
+                                                self.ideal_frame_id)
                 if p.name == 'frame_id' and not self.values['input_frame_id']:  # inputs follow
-                    self.frames = input_frames(p.value, self.values['odom_frame_id'])
-                    for kind, (layout, _) in list(self._decoding.items()):
-                        msg_type = self._expected_types[kind][0]
-                        self._decoding[kind] = (layout, foreign_decoder(
-                            msg_type, layout, self.rot, self.frames))
+                    self.pipeline.set_input_frames(
+                        input_frames(p.value, self.values['odom_frame_id']))
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
@@ -290,26 +282,17 @@ class GyroPlatformNode(Node):
     def _take(self, kind: int, data: bytes) -> None:
         if self.recording is not None:
             self._record(self._input_names[kind], data)
-        layout, foreign = self._decoding[kind]
-        status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout, self.rot,
-                                     self.frames)
-        if status == FOREIGN:
-            status, ns, x, y, z = foreign(data) or (status, ns, x, y, z)
-        if status == BAD_QUATERNION:    # an Odometry with an unusable orientation: the gate
-            kind = BAD_ORIENTATION      # counts it (rejected_orientation)
-            status = DECODED
-        elif status == WRONG_FRAME:     # a frame the numbers cannot be in: rejected_frame
-            self._tell_wrong_frame(kind, data)
-            kind = BAD_FRAME
-            status = DECODED
-        if status != DECODED:
+        event = self.pipeline.event(kind, data)
+        if event is None:
             self.undecodable += 1
             self.get_logger().warning(f'a message that does not decode ({len(data)} bytes) '
                                       f'ignored ({self.undecodable} so far)',
                                       throttle_duration_sec=LOG_THROTTLE_S)
             return
+        if event[0] == BAD_FRAME:       # a frame the numbers cannot be in: said once
+            self._tell_wrong_frame(kind, data)
         try:
-            released = self.gate.push(kind, ns, x, y, z)
+            released = self.pipeline.push(event)
         except Exception as err:  # a core bug must not kill a node inside a larger stack
             self.step_errors += 1
             self.last_step_error = f'{type(err).__name__}: {err}'
@@ -349,18 +332,21 @@ class GyroPlatformNode(Node):
 
     # ------------------------------------------------------------------ outputs
     def _publish(self, ns: int, row: np.ndarray) -> None:
-        if not np.isfinite(row[_PUBLISHED_SLOTS]).all():
+        if self.recording is not None:
+            wanted = self._recorded_outputs
+        else:
+            wanted = [out for out in PUBLISHED if self._readers[out.message]]
+        messages = self.pipeline.messages(ns, row, wanted)
+        if messages is None:
             self._withhold(ns)
             return
-        recording = self.recording is not None
-        for which, pub in enumerate(self.platform_publishers):
-            if recording or self._readers[which]:
-                data = self.encoder.encode(which, ns, row)
-                pub.publish(data)
-                if recording:
-                    self._record(self._platform_names[which], data)
-        if recording and self.record_tf:
-            self._record(TF_TOPIC, self.encoder.encode(TF, ns, row))
+        for out, data in messages:
+            if out.published:
+                self.platform_publishers[out.message].publish(data)
+        if self.recording is not None:
+            self.recording.write_all([(self._recorded_names[out.message], data)
+                                      for out, data in messages],
+                                     self.get_clock().now().nanoseconds)
         self.published += 1
         self.last_row, self.last_stamp_ns = row.copy(), ns
 
@@ -417,9 +403,9 @@ class GyroPlatformNode(Node):
             counters=counters, previous=prev['counters'], published=self.published,
             step_errors=self.step_errors, step_errors_previous=prev['step_errors'],
             last_step_error=self.last_step_error,
-            integration_step_s=None if row is None else float(row[O_H]),
-            substeps=None if row is None else int(row[O_N]),
-            norm_error=None if row is None else float(row[O_NORM]),
+            integration_step_s=None if row is None else step_figures(row)[0],
+            substeps=None if row is None else step_figures(row)[1],
+            norm_error=None if row is None else step_figures(row)[2],
             last_sample_time_s=None if row is None else self.last_stamp_ns / 1e9,
             last_rejection=self.gate.last_rejection,
             recording_path=None if rec is None else rec.path,
@@ -433,7 +419,7 @@ class GyroPlatformNode(Node):
                    'acceleration_publishers': self.sub_acceleration.get_publisher_count(),
                    'fix_publishers': self.sub_fix.get_publisher_count()})
         now_applied = applied(self.gate.memory)
-        if self.gate.config[C_ERRORS]:
+        if errors_on(self.gate):
             snap.extra.update(_ground_truth(now_applied, prev['applied']))
         self._diag_prev = {'received': self.received, 'counters': counters,
                            'step_errors': self.step_errors, 'time': now,
@@ -471,7 +457,7 @@ class GyroPlatformNode(Node):
         now = time.monotonic()
         then, received = self._status_prev
         self._status_prev = (now, self.received)
-        tilt = None if self.last_row is None else float(self.last_row[O_TILT])
+        tilt = None if self.last_row is None else tilt_of(self.last_row)
         self.get_logger().info(status_line(
             max(now - then, 1e-9), self.received - received,
             self.sub_velocity.get_publisher_count(), self.gate.counters, tilt,
@@ -503,21 +489,6 @@ class GyroPlatformNode(Node):
         for line in lines:
             say(self, 'error' if failed and line is lines[-1] else 'info', line)
         return EXIT_FAILURE if failed else 0
-
-
-def _warm_up(params: dict, limits: dict) -> None:
-    """
-    Run a throw-away gate over a few samples, so that the kernels are loaded before the input.
-
-    On a fresh install they are compiled here; otherwise the first sample would block the
-    executor for up to a second and the best-effort input queue would overflow.
-    """
-    gate = Gate(params, limits)
-    for k in range(3):  # moving east at 1 m/s: every trihedron is defined
-        gate.push(VELOCITY, k * 10_000_000, 1.0, 0.0, 0.0)
-    decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR, frames=input_frames('enu', 'odom'))
-    for which in range(TF + 1):
-        PlatformEncoder('enu').encode(which, 0, np.zeros(OUT_SIZE))
 
 
 def parse_args(args: list[str]) -> argparse.Namespace:

@@ -17,10 +17,10 @@ import math
 import sys
 import time
 
+from gyro_platform.bag.schemas import message_class, SchemaError
 from gyro_platform.bag.writer import BagExistsError, BagWriteError, BagWriter
 from gyro_platform.ros.process import run_process, say, spin
 from gyro_platform.ros.usage import HelpRow, non_ros_args, parser as usage_parser
-from gyro_platform.wire.schemas import message_class, SchemaError
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy

@@ -103,6 +103,13 @@ class NodeRecording:
             with self._lock:
                 self.writer.write(topic, msg, log_time_ns)
 
+    def write_all(self, messages, log_time_ns: int) -> None:
+        """Record each (topic, msg) of ``messages`` at ``log_time_ns`` (node clock, ns)."""
+        if self.writer is not None:
+            with self._lock:
+                for topic, msg in messages:
+                    self.writer.write(topic, msg, log_time_ns)
+
     def flush(self) -> None:
         """Push buffered data to the file (the node calls this every second)."""
         if self.writer is not None and not self.writer.failed:

@@ -31,6 +31,7 @@ from gyro_platform.core.gate import QUATERNION_TOLERANCE
 from gyro_platform.core.kernel.layout import O_ANG, O_ERR, O_F, O_ORI, O_TILT, O_W
 from gyro_platform.core.kernel.quaternion import swing_twist
 from gyro_platform.jit import jit, jit_inline
+from gyro_platform.little_endian import f64, i32, put_f64, put_u32, u32
 import numpy as np
 
 DECODED, FOREIGN, CORRUPT, BAD_QUATERNION, WRONG_FRAME = 0, 1, 2, 3, 4
@@ -45,8 +46,8 @@ COVARIANCE_BYTES = 8 * 36
 ODOMETRY_ORIENTATION = 24
 ODOMETRY_TWIST = ODOMETRY_ORIENTATION + 32 + COVARIANCE_BYTES
 ODOMETRY_BYTES = ODOMETRY_TWIST + 48 + COVARIANCE_BYTES
-# the messages of a state: those of gyro_platform.wire.topics.PLATFORM_TOPICS, then the TF
-# (tf2_msgs/msg/TFMessage, bags only)
+# the messages of a state (their topics and types: gyro_platform.wire.outputs.OUTPUTS), the
+# TF (tf2_msgs/msg/TFMessage) last, bags only
 ORIENTATION, ERROR, TILT, IMU, TILT_ENU, TF = 0, 1, 2, 3, 4, 5
 # the frame ids a state's messages carry: frames[FRAME_ENU] (orientation, tilt_enu, the TF's
 # parent), frames[FRAME_PLATFORM] (the Imu, the TF's child), frames[FRAME_IDEAL] (the error's
@@ -54,63 +55,6 @@ ORIENTATION, ERROR, TILT, IMU, TILT_ENU, TF = 0, 1, 2, 3, 4, 5
 FRAME_ENU, FRAME_PLATFORM, FRAME_IDEAL = 0, 1, 2
 IMU_VALUES = 4 + 9 + 3 + 9 + 3 + 9      # sensor_msgs/Imu after its Header: all float64
 NS_PER_S = 1_000_000_000
-
-
-# =========================================================================== little endian
-@jit_inline
-def u16(b, o):
-    """uint16 at b[o]."""
-    return np.int64(b[o]) | (np.int64(b[o + 1]) << 8)
-
-
-@jit_inline
-def u32(b, o):
-    """uint32 at b[o]."""
-    return (np.int64(b[o]) | (np.int64(b[o + 1]) << 8) | (np.int64(b[o + 2]) << 16)
-            | (np.int64(b[o + 3]) << 24))
-
-
-@jit_inline
-def i32(b, o):
-    """int32 at b[o]."""
-    v = u32(b, o)
-    return v - (np.int64(1) << 32) if v >= (np.int64(1) << 31) else v
-
-
-@jit_inline
-def u64(b, o):
-    """uint64 at b[o] (as int64: lengths and times below 2^63)."""
-    return u32(b, o) | (u32(b, o + 4) << 32)
-
-
-@jit_inline
-def f64(b, o, tmp8, tmpf):
-    """float64 at b[o]; tmpf is a float64 view of the 8-byte scratch tmp8."""
-    for j in range(8):
-        tmp8[j] = b[o + j]
-    return tmpf[0]
-
-
-@jit_inline
-def put_u32(b, o, v):
-    """Write uint32 v at b[o]."""
-    for j in range(4):
-        b[o + j] = (v >> (8 * j)) & 0xFF
-
-
-@jit_inline
-def put_u64(b, o, v):
-    """Write uint64 v at b[o]."""
-    for j in range(8):
-        b[o + j] = (v >> (8 * j)) & 0xFF
-
-
-@jit_inline
-def put_f64(b, o, x, tmp8, tmpf):
-    """Write float64 x at b[o]."""
-    tmpf[0] = x
-    for j in range(8):
-        b[o + j] = tmp8[j]
 
 
 @jit_inline

@@ -1,10 +1,23 @@
 """
-The message types each base-motion input takes, how each is decoded, and the rclpy path.
+The message types each base-motion input takes, how each is decoded, and what a result means.
 
 One table, :data:`INPUT_LAYOUTS`, maps each input (the gate's VELOCITY, ACCELERATION, FIX)
 and message type to its :mod:`gyro_platform.wire.cdr` layout.  The node picks the velocity
 type with its parameter ``velocity_input`` (:data:`gyro_platform.wire.topics.VELOCITY_INPUTS`);
 the replay and the report read the type of each topic from the bag (:func:`input_layout`).
+
+What a decode status means is decided here only (:func:`gate_event`), for the node's
+pipeline (:class:`InputDecoder`), the replay's chunks
+(:class:`~gyro_platform.wire.chunk_decoder.ChunkDecoder`) and their rclpy path alike:
+
+* DECODED: the input's own event for the gate;
+* BAD_QUATERNION (an Odometry whose orientation is unusable; x is its norm): a
+  BAD_ORIENTATION event, which the gate counts (``rejected_orientation``);
+* WRONG_FRAME (a frame its numbers cannot be in): a BAD_FRAME event (``rejected_frame``);
+* FOREIGN (another encapsulation): decoded by rclpy (:func:`foreign_decoder`), whose status
+  means the same;
+* CORRUPT, or FOREIGN that rclpy cannot read either: undecodable, not given to the gate
+  (counted ``undecodable``; the replay copies the message as it is).
 
 Payloads the kernels do not read (another CDR encapsulation, e.g. big-endian) go through
 :func:`foreign_decoder`: rclpy deserialises the message and serialises it again in this
@@ -15,10 +28,13 @@ from __future__ import annotations
 
 from typing import Callable
 
-from gyro_platform.core.gate import ACCELERATION, FIX, VELOCITY
-from gyro_platform.wire.cdr import (ANY_FRAME, BAD_QUATERNION, decode, DECODED, NAVSATFIX,
-                                    ODOMETRY, STAMPED_VECTOR, TWIST_WITH_COVARIANCE, WRONG_FRAME)
-from gyro_platform.wire.schemas import message_class, SchemaError, split_type
+from gyro_platform.bag.schemas import message_class, SchemaError, split_type
+from gyro_platform.core.gate import (ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX,
+                                     VELOCITY)
+from gyro_platform.jit import jit_inline
+from gyro_platform.wire.cdr import (ANY_FRAME, BAD_QUATERNION, decode, DECODED, FOREIGN,
+                                    NAVSATFIX, NO_ROTATION, ODOMETRY, STAMPED_VECTOR,
+                                    TWIST_WITH_COVARIANCE, WRONG_FRAME)
 from gyro_platform.wire.topics import (ACCELERATION_TYPE, FIX_TYPE, ODOMETRY_TYPE,
                                        TWIST_WITH_COVARIANCE_TYPE, VELOCITY_INPUTS, VELOCITY_TYPE)
 import numpy as np
@@ -81,5 +97,50 @@ def foreign_decoder(msg_type: str, layout: int, rot: np.ndarray,
     return decode_foreign
 
 
-__all__ = ['INPUT_LAYOUTS', 'INPUT_NAMES', 'VELOCITY_INPUT_OF_TYPE', 'accepted_types',
-           'canonical_type', 'foreign_decoder', 'input_layout']
+@jit_inline
+def gate_event(kind, status):
+    """
+    Return (gate event kind, status) of an input of gate kind ``kind`` decoded as ``status``.
+
+    The returned status is DECODED when the event goes to the gate (BAD_QUATERNION and
+    WRONG_FRAME become the events the gate counts as rejections), else FOREIGN (ask
+    :func:`foreign_decoder`) or CORRUPT (undecodable).
+    """
+    if status == BAD_QUATERNION:
+        return BAD_ORIENTATION, DECODED
+    if status == WRONG_FRAME:
+        return BAD_FRAME, DECODED
+    return kind, status
+
+
+class InputDecoder:
+    """
+    One input's raw CDR messages -> gate events, one message at a time (the node's path).
+
+    ``kind`` the gate's VELOCITY, ACCELERATION or FIX; ``msg_type`` a type
+    :data:`INPUT_LAYOUTS` takes for it; ``rot`` and ``frames`` as :func:`foreign_decoder`.
+    :meth:`event` returns (event kind, stamp ns, x, y, z) as :func:`gate_event` says, or None
+    for a message that does not decode.
+    """
+
+    def __init__(self, kind: int, msg_type: str, rot: np.ndarray = NO_ROTATION,
+                 frames=ANY_FRAME):
+        self.kind, self.msg_type = kind, msg_type
+        self.layout = INPUT_LAYOUTS[kind][canonical_type(msg_type)]
+        self.rot, self.frames = rot, frames
+        self.foreign = foreign_decoder(msg_type, self.layout, rot, frames)
+
+    def event(self, data: bytes) -> tuple | None:
+        """Return the gate event of one message, or None if it does not decode."""
+        status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), self.layout,
+                                     self.rot, self.frames)
+        if status == FOREIGN:
+            status, ns, x, y, z = self.foreign(data) or (status, ns, x, y, z)
+        kind, status = gate_event(self.kind, status)
+        if status != DECODED:
+            return None
+        return kind, ns, x, y, z
+
+
+__all__ = ['INPUT_LAYOUTS', 'INPUT_NAMES', 'InputDecoder', 'VELOCITY_INPUT_OF_TYPE',
+           'accepted_types', 'canonical_type', 'foreign_decoder', 'gate_event', 'input_layout']

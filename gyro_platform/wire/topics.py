@@ -1,9 +1,8 @@
 """
-The node's interface: its topics, their types and QoS, shared by the node and the replay.
+The node's input topics and their types, shared by the node and the replay.
 
 Names are relative in the node (remappable, under its namespace) and absolute in bags.  The
-order of :data:`PLATFORM_TOPICS` is the order of :mod:`gyro_platform.wire.cdr`'s ORIENTATION,
-ERROR, TILT, IMU, TILT_ENU; its TF comes after them.
+outputs of a state are :data:`gyro_platform.wire.outputs.OUTPUTS`.
 """
 from __future__ import annotations
 
@@ -19,22 +18,8 @@ VELOCITY_INPUTS = {'twist': VELOCITY_TYPE, 'twist_with_covariance': TWIST_WITH_C
 ACCELERATION_TYPE = 'geometry_msgs/msg/AccelStamped'
 FIX_TYPE = 'sensor_msgs/msg/NavSatFix'
 
-PLATFORM_TOPICS = ('platform/orientation', 'platform/error', 'platform/tilt', 'platform/imu',
-                   'platform/tilt_enu')
-PLATFORM_TYPES = ('geometry_msgs/msg/QuaternionStamped', 'geometry_msgs/msg/QuaternionStamped',
-                  'geometry_msgs/msg/Vector3Stamped', 'sensor_msgs/msg/Imu',
-                  'geometry_msgs/msg/Vector3Stamped')
-# TF goes into bags only: tf2_msgs has no type support on these registries, so its .msg text
-# (ros2/geometry2 tf2_msgs/msg/TFMessage.msg) is here; geometry_msgs provides the rest.
-TF_TOPIC = '/tf'
-TF_TYPE = 'tf2_msgs/msg/TFMessage'
-TF_MSG_TEXT = 'geometry_msgs/TransformStamped[] transforms\n'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
-
-# Outputs: reliable, volatile, depth 10 (a best-effort subscriber matches them too).
-OUTPUT_QOS = {'history': 'keep_last', 'depth': 10, 'reliability': 'reliable',
-              'durability': 'volatile'}
 
 
 def absolute(topic: str) -> str:
