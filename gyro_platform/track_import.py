@@ -785,8 +785,8 @@ def write_track(samples, output: str, notes: list | None = None) -> tuple[int, i
 
     """
     from gyro_platform.bag.interrupt import finish_incomplete, StopSignals
-    from gyro_platform.bag.writer import BagExistsError, BagWriter, DEFAULTS_KEY
     from gyro_platform.bag.schemas import message_class
+    from gyro_platform.bag.writer import BagExistsError, BagWriter, DEFAULTS_KEY
     output = os.path.abspath(os.fspath(output)).rstrip(os.sep)
     partial = output + '.partial'
     for taken in (output, partial):
