@@ -9,7 +9,7 @@ fail ("try: gyro-platform bag repair") is exactly what a salvaging read skips an
   gives one buffer (its decompressed records, size and CRC checked): memory is bounded by the
   chunk size.  Each buffer comes scanned (:class:`Records`: opcode, offset and body length of
   each record).
-* Damage, strict: a :class:`~gyro_platform.bag.reader.BagReadError` (one line).  Salvaging:
+* Damage, strict: a :class:`~gyro_platform.bag.read_errors.BagReadError` (one line).  Salvaging:
   a chunk that does not decompress or check is skipped whole; of a chunk whose records do
   not fill it, the records before the damage are kept; a record that runs past the end of
   the file ends the read (a truncation).  Each is noted in :attr:`DataSection.damage`.
