@@ -25,6 +25,11 @@ import time
 
 import pytest
 
+# A shell starts background jobs with SIGINT ignored and children inherit that; the tests stop
+# their nodes with SIGINT (as a terminal or ros2 launch does), so the children must not.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 VENV_BIN = os.path.join(sys.prefix, 'bin')  # /work/main/.venv/bin when run by make test
