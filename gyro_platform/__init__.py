@@ -1,9 +1,12 @@
 """
 gyro_platform: simulator of inertial gyro platforms in Rodrigues-Hamilton parameters.
 
-The physics core (``gyro_platform.core``) knows nothing of ROS; ROS lives in
-``gyro_platform.ros``, bags in ``gyro_platform.bag``.  The physics as implemented, with the
-papers' equation numbers, is in docs/physics.md.
+The physics core (``gyro_platform.core``) knows nothing of ROS; the message interface (topics,
+types, CDR) is ``gyro_platform.wire``, the MCAP container ``gyro_platform.bag``, the ROS
+executables ``gyro_platform.ros``; the apps (``bag_replay``, ``bag_report`` and
+``reporting``, ``campaign_runner``, ``track_import``, ``demo``) sit beside them and
+``gyro_platform.commands`` holds the faces of ``gyro-platform``'s subcommands.  The physics as
+implemented, with the papers' equation numbers, is in docs/physics.md.
 """
 # first, before the heavy imports: a Ctrl-C while a ROS executable starts is one line
 from gyro_platform.ros import early_interrupt  # noqa: F401  (installs itself)
@@ -14,22 +17,4 @@ from gyro_platform.core.parameters import CORE_PARAMETERS, ParameterError  # noq
 from gyro_platform.core.simulator import (  # noqa: F401
     PlatformState, simulate, SimulationResult, Simulator,
 )
-
-
-def _version() -> str:
-    """Return the installed distribution's version (setup.py takes it from package.xml)."""
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        return version('gyro_platform')
-    except PackageNotFoundError:        # a source tree on sys.path: its package.xml
-        import os
-        import re
-        path = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'package.xml')
-        try:
-            with open(path, encoding='utf-8') as f:
-                return re.search(r'<version>([^<]+)</version>', f.read()).group(1).strip()
-        except (OSError, AttributeError):
-            return '0+unknown'
-
-
-__version__ = _version()
+from gyro_platform.version import __version__  # noqa: F401

@@ -59,6 +59,7 @@ from gyro_platform.core.campaign_batches import (BaseMotion, batch_bounds, Batch
                                                  PERCENTILE_ERROR, run_batch, SUMMARY_FIELDS)
 from gyro_platform.core.parameters import validate_params
 from gyro_platform.core.scenarios import make_scenario, sample_scenario
+from gyro_platform.version import __version__
 import numpy as np
 
 FORMAT = 2            # 2: manifest.json with the checksums, campaign.lock
@@ -352,8 +353,7 @@ def load_campaign(output: str) -> CampaignResult:
 
 def versions() -> dict[str, str]:
     """Return the versions that can change a campaign's numbers."""
-    import gyro_platform
-    out = {'gyro_platform': gyro_platform.__version__, 'python': platform.python_version(),
+    out = {'gyro_platform': __version__, 'python': platform.python_version(),
            'numpy': np.__version__}
     for name in ('numba', 'llvmlite'):
         try:

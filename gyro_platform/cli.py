@@ -17,6 +17,7 @@ from gyro_platform.bag.writer import BagExistsError, BagWriteError
 from gyro_platform.commands import bag, budget, import_track, info, replay, report, sweep
 from gyro_platform.core.kernel_status import NonFiniteStateError
 from gyro_platform.core.parameters import ParameterError
+from gyro_platform.version import __version__
 
 COMMANDS = (info, bag, import_track, replay, report, sweep, budget)
 
@@ -27,7 +28,6 @@ def build_parser() -> argparse.ArgumentParser:
         prog='gyro-platform',
         description='Gyro-platform simulator tools: bag info and repair, offline replay, '
                     'reports with plots, ensembles, error budgets.')
-    from gyro_platform import __version__
     parser.add_argument('--version', action='version', version=f'gyro-platform {__version__}')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     sub.required = True

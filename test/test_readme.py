@@ -15,10 +15,9 @@ import shlex
 import sys
 
 from gyro_platform.cli import main
-from gyro_platform.core.parameters import markdown_table
 from gyro_platform.node_parameters import load_params_file, NODE_BY_NAME
+from gyro_platform.parameter_docs import markdown_table, readme_tables
 from gyro_platform.ros.base_motion import BASE_MOTION_PARAMETERS
-from gyro_platform.ros.usage import readme_tables
 import numpy as np
 import pytest
 import yaml
@@ -59,7 +58,7 @@ def test_readme_parameter_table_is_generated_from_the_specs():
     block = re.search(r'<!-- PARAMETERS -->\n(.*?)\n<!-- /PARAMETERS -->', text, re.S)
     assert block, 'docs lost the PARAMETERS markers'
     assert block.group(1) == markdown_table(), \
-        'docs/reference.md parameter table is stale: python -m gyro_platform.core.parameters'
+        'docs/reference.md parameter table is stale: python -m gyro_platform.parameter_docs'
     for command in ('make demo', 'make test'):
         assert command in text
 
@@ -69,7 +68,7 @@ def test_readme_executable_tables_are_generated_from_the_specs(name):
     block = re.search(rf'<!-- {name} -->\n(.*?)\n<!-- /{name} -->', _text(), re.S)
     assert block, f'docs lost the {name} markers'
     assert block.group(1) == readme_tables()[name], \
-        'docs/node.md tables are stale: python -m gyro_platform.ros.usage docs/node.md'
+        'docs/node.md tables are stale: python -m gyro_platform.parameter_docs'
 
 
 def test_quick_start_puts_the_commands_on_path():

@@ -6,13 +6,11 @@
 default, unit, allowed values and meaning, from the same table that declares it
 (:class:`~gyro_platform.core.parameters.ParamSpec`), and ``-h``/``--help`` prints it and exits
 0 before ``rclpy.init`` (no DDS participant, nothing published).  The tables of docs/node.md come
-from the same rows (:func:`markdown_table`, checked by ``test/test_readme.py``).
+from the same rows (:mod:`gyro_platform.parameter_docs`, checked by ``test/test_readme.py``).
 """
 from __future__ import annotations
 
 import argparse
-import re
-import sys
 import textwrap
 from typing import NamedTuple, Sequence
 
@@ -40,7 +38,8 @@ def help_row(spec) -> HelpRow:
     return HelpRow(spec.name, spec.kind, default, spec.unit, spec.allowed(), spec.description)
 
 
-def _default_text(value) -> str:
+def default_text(value) -> str:
+    """Return a default as it is written in a params file: ``true``, ``'text'``, ``1.5``."""
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, str):
@@ -53,21 +52,10 @@ def parameters_help(specs: Sequence, title: str = PARAMETERS_TITLE) -> str:
     lines = [title]
     for row in map(help_row, specs):
         unit = '' if row.unit in ('-', '') else f' [{row.unit}]'
-        lines.append(f'  {row.name} ({row.kind}) = {_default_text(row.default)}{unit}')
+        lines.append(f'  {row.name} ({row.kind}) = {default_text(row.default)}{unit}')
         lines += textwrap.wrap(f'{row.description} Allowed: {row.allowed}.', WIDTH,
                                initial_indent=' ' * 6, subsequent_indent=' ' * 6)
     return '\n'.join(lines)
-
-
-def markdown_table(specs: Sequence) -> str:
-    """Return the documentation's table of these parameters (the core table's columns)."""
-    rows = ['| name | type | default | unit | allowed | meaning |', '|---|---|---|---|---|---|']
-    for row in map(help_row, specs):
-        default = _default_text(row.default) if isinstance(row.default, bool) or \
-            row.default == '' else row.default
-        rows.append(f'| `{row.name}` | {row.kind} | `{default}` | {row.unit} | '
-                    f'{row.allowed} | {row.description} |')
-    return '\n'.join(rows)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -103,32 +91,3 @@ def non_ros_args(argv: Sequence[str]) -> list[str]:
         elif not inside:
             kept.append(arg)
     return kept
-
-
-def readme_tables() -> dict[str, str]:
-    """Return the generated tables of the executables (docs/node.md), by their marker name."""
-    from gyro_platform.core.parameters import GATE_PARAMETERS
-    from gyro_platform.node_parameters import NODE_OWN_PARAMETERS
-    from gyro_platform.ros.base_motion import BASE_MOTION_PARAMETERS
-    from gyro_platform.ros.recorder import RECORDER_PARAMETERS
-    return {'NODE_PARAMETERS': markdown_table(GATE_PARAMETERS + NODE_OWN_PARAMETERS),
-            'BASE_MOTION_PARAMETERS': markdown_table(BASE_MOTION_PARAMETERS),
-            'RECORDER_PARAMETERS': markdown_table(RECORDER_PARAMETERS)}
-
-
-def update_readme(path: str) -> None:
-    """Rewrite the blocks between ``<!-- NAME -->`` and ``<!-- /NAME -->`` in ``path``."""
-    with open(path, encoding='utf-8') as f:
-        text = f.read()
-    for name, table in readme_tables().items():
-        text, n = re.subn(rf'(<!-- {name} -->\n).*?(<!-- /{name} -->)',
-                          lambda m: m.group(1) + table + '\n' + m.group(2), text, flags=re.S)
-        if n != 1:
-            raise SystemExit(f'{path}: no <!-- {name} --> block')
-    with open(path, 'w', encoding='utf-8') as f:
-        f.write(text)
-
-
-if __name__ == '__main__':  # python -m gyro_platform.ros.usage docs/node.md: refresh the tables
-    from gyro_platform.ros import usage   # the package's module, whose HelpRow the rows use
-    usage.update_readme(sys.argv[1] if len(sys.argv) > 1 else 'docs/node.md')
