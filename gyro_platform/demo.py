@@ -55,11 +55,13 @@ from gyro_platform.bag.chunks import ChunkDecoder, MAX_CHANNELS
 from gyro_platform.bag.data_section import DataSection, MESSAGE_HEAD
 from gyro_platform.bag.reader import BagReader, BagReadError
 from gyro_platform.bag_replay import replay
-from gyro_platform.bag_report import (_plain_axis, analyse, angle_unit, annotate_period,
-                                      format_angle, format_period, mark_no_input, period_caption,
-                                      plot_angle, time_axis, write_plots)
+from gyro_platform.bag_report import write_plots
 from gyro_platform.core.systems import schuler_period
 from gyro_platform.node_parameters import load_params_file
+from gyro_platform.reporting.analysis import analyse
+from gyro_platform.reporting.plots import (annotate_period, decimate, mark_no_input, plain_axis,
+                                           plot_angle, pyplot, save_figure, time_axis)
+from gyro_platform.reporting.text import angle_unit, format_angle, format_period, period_caption
 import numpy as np
 
 SCENARIO, RATE, TIME_SCALE, PERIODS = 'aircraft', 5.0, 100.0, 2.0
@@ -311,9 +313,7 @@ def side_by_side(columns: list[tuple[str, object, float, str]]) -> str:
 
 def comparison_plot(path: str, tuned, detuned, tuned_series, detuned_series) -> str:
     """Plot the tuned and the detuned pendulum's tilt about x0 and |tilt| in one figure."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     unit = angle_unit(max(tuned.max_tilt, detuned.max_tilt))
     tscale, tunit = time_axis(float(tuned_series.t[-1]))
     fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
@@ -321,10 +321,9 @@ def comparison_plot(path: str, tuned, detuned, tuned_series, detuned_series) -> 
               f'detuned, I1 = {DETUNING:g} lm R (replay): '
               f'{detuned.period_text(detuned.period_fft_s)}')
     for series, label in zip((tuned_series, detuned_series), labels):
-        step = max(1, len(series.t) // 20000)
-        t = series.t[::step] / tscale
-        plot_angle(axes[0], t, series.x[::step], label, unit)
-        plot_angle(axes[1], t, series.tilt[::step], label, unit)
+        t, x, tilt = decimate(series.t, series.x, series.tilt)
+        plot_angle(axes[0], t / tscale, x, label, unit)
+        plot_angle(axes[1], t / tscale, tilt, label, unit)
     for ax in axes:           # both replay the one recorded input: the same spans
         mark_no_input(ax, tuned_series.no_input, tscale)
     annotate_period(axes[0], tuned_series.t, tuned_series.x, tuned.period_fft_s, tscale, tunit,
@@ -335,14 +334,13 @@ def comparison_plot(path: str, tuned, detuned, tuned_series, detuned_series) -> 
     fig.suptitle(f'{SCENARIO}: 250 m/s boxes with 90° turns; the same recorded base motion '
                  'for both')
     for ax in axes:
-        _plain_axis(ax)
+        plain_axis(ax)
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc='lower center', bbox_to_anchor=(0.5, 1.0), ncol=2, fontsize=8.5,
                    frameon=False)
     axes[1].text(0.01, 0.97, period_caption(tuned).split('\n')[1], transform=axes[1].transAxes,
                  fontsize=8.5, va='top')
-    fig.tight_layout()
-    fig.savefig(path, dpi=100, bbox_inches='tight')
+    save_figure(fig, path)
     plt.close(fig)
     return path
 

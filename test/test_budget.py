@@ -102,7 +102,8 @@ ERRORS = ('gyro_platform_node:\n  ros__parameters:\n    system: ins_platform\n'
 
 def test_one_unit_per_quantity_in_the_table_and_the_plot(tmp_path):
     """Tilt in one unit, azimuth in one, the same in every column, row and plot panel."""
-    from gyro_platform.commands.budget import plot, table, units
+    from gyro_platform.reporting.budget_tables import table, units
+    from gyro_platform.reporting.plots import plot_budget as plot
     budget = error_budget({'system': 'ins_platform', 'earth_rate': 0.0, 'max_step': 1.0,
                            'drift_rate': [1e-7, 0.0, 1e-5]}, at_rest(3000.0, 10.0))
     u = units(budget)

@@ -3,8 +3,9 @@ import math
 import re
 
 from gyro_platform.bag.writer import BagWriter
-from gyro_platform.bag_report import fft_period, report, zero_crossing_period
+from gyro_platform.bag_report import report
 from gyro_platform.cli import main
+from gyro_platform.reporting.analysis import fft_period, zero_crossing_period
 import pytest
 
 R, G = 6_371_000.0, 9.81
@@ -82,7 +83,7 @@ def test_period_of_one_and_a_half_cycles_is_unbiased():
 
 
 def test_angles_are_shown_in_the_unit_of_their_size():
-    from gyro_platform.bag_report import angle_unit, format_angle
+    from gyro_platform.reporting.text import angle_unit, format_angle
     assert format_angle(math.radians(53.6139)) == '53.61 deg (9.357e-01 rad)'
     assert format_angle(1e-3) == '3.438 arcmin (1.000e-03 rad)'
     assert format_angle(1e-4).startswith('20.63 arcsec')
@@ -92,7 +93,7 @@ def test_angles_are_shown_in_the_unit_of_their_size():
 
 def test_track_is_east_north_metres_from_the_start():
     import numpy as np
-    from gyro_platform.bag_report import track_east_north
+    from gyro_platform.reporting.analysis import track_east_north
     east, north = track_east_north(np.array([45.0, 46.0, 45.0]), np.array([0.0, 0.0, 1.0]), R)
     assert north[1] == pytest.approx(R * math.pi / 180)          # 111.2 km per degree
     assert east[2] == pytest.approx(R * math.cos(math.radians(45.0)) * math.pi / 180)
@@ -228,7 +229,7 @@ def test_lost_samples_show_in_report_info_and_plots(tmp_path, capsys):
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib import pyplot as plt
-    from gyro_platform.bag_report import mark_no_input
+    from gyro_platform.reporting.plots import mark_no_input
     fig, ax = plt.subplots()
     artists = mark_no_input(ax, r.no_input, 60.0)
     extents = [(a.get_x(), a.get_x() + a.get_width()) for a in artists]
@@ -250,7 +251,7 @@ def test_lost_samples_show_in_report_info_and_plots(tmp_path, capsys):
 
 def test_no_input_spans_head_tail_and_nominal():
     import numpy as np
-    from gyro_platform.bag_report import no_input_spans
+    from gyro_platform.reporting.analysis import no_input_spans
     t = np.array([10, 11, 12, 20, 21]) * 10**9
     assert no_input_spans(t) == [(12 * 10**9, 20 * 10**9)]
     # the sender's first and last stamps known: a lost head and tail are spans too
@@ -288,7 +289,7 @@ def test_no_period_is_claimed_beyond_small_angles(tmp_path):
 
 def test_predicted_period_of_each_system_from_its_parameters():
     """2π√(I1/(lm g)): closed forms; the Schuler period for a tuned system; none for a top."""
-    from gyro_platform.bag_report import predicted_period
+    from gyro_platform.reporting.analysis import predicted_period
     p, why = predicted_period({'system': 'physical_pendulum', 'equatorial_inertia': 1.05 * R,
                                'polar_inertia': 1.05 * R})
     assert why == '' and p == pytest.approx(2 * math.pi * math.sqrt(1.05 * R / G), rel=1e-14)

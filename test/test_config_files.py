@@ -10,8 +10,8 @@ import subprocess
 import sys
 
 from gyro_platform.core.parameters import ParameterError
-from gyro_platform.node_parameters import (check_params_file, load_params_file, load_yaml_text,
-                                           MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES)
+from gyro_platform.node_parameters import check_params_file, load_params_file
+from gyro_platform.params_file import load_yaml_text, MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES
 import pytest
 
 HEAD = '/**:\n  ros__parameters:\n'

@@ -5,8 +5,8 @@ import subprocess
 import sys
 
 from gyro_platform.bag.writer import BagWriter, INCOMPLETE_KEY
+from gyro_platform.bag_info import has_header, iso
 from gyro_platform.cli import main
-from gyro_platform.commands.info import has_header, iso
 import pytest
 
 T0 = 1_750_000_000          # s, 2025-06-15T15:06:40Z

@@ -8,8 +8,8 @@ import sys
 
 from gyro_platform import simulate
 from gyro_platform.cli import main
-from gyro_platform.commands.sweep import tilt_unit
 from gyro_platform.core.scenarios import make_scenario, sample_scenario
+from gyro_platform.units import tilt_unit
 import numpy as np
 import pytest
 

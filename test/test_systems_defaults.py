@@ -90,7 +90,7 @@ def test_config_file_predicts_its_period(system):
     2π√(R/g) for every Schuler-tuned system, none for the top (and it says why).
     """
     import math
-    from gyro_platform.bag_report import predicted_period
+    from gyro_platform.reporting.analysis import predicted_period
     values = core_params(load_params_file(os.path.join(CONFIG, f'{system}.yaml')))
     period, why = predicted_period(values)
     g = values['gravity']

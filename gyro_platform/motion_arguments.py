@@ -1,9 +1,10 @@
 """
-The base motion of the commands that simulate many platforms at once (sweep, budget).
+The base motion the commands that simulate many platforms at once name (sweep, budget).
 
 A built-in scenario of :mod:`gyro_platform.core.scenarios` sampled at ``--rate`` for
 ``--duration``, or the base motion of a bag (``--bag``), read once as arrays
-(:func:`gyro_platform.campaign_runner.bag_motion`).
+(:func:`gyro_platform.campaign_runner.bag_motion`); and the check, before a run allocates
+anything, that it fits in the memory available (:func:`check_memory`).
 """
 from __future__ import annotations
 
