@@ -19,8 +19,9 @@ from gyro_platform.bag.data_section import (DataSection, MESSAGE_HEAD, OP_CHANNE
                                             OP_SCHEMA, parse_channel, parse_schema)
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import INCOMPLETE_KEY
-from gyro_platform.reporting.analysis import DIAGNOSTICS_TOPIC, gate_counters, no_input_spans
+from gyro_platform.reporting.analysis import gate_counters, no_input_spans
 from gyro_platform.reporting.text import input_summary
+from gyro_platform.wire.topics import DIAGNOSTICS_TOPIC
 import numpy as np
 
 HEADER_TYPES = ('std_msgs/Header', 'std_msgs/msg/Header', 'Header')

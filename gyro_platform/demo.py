@@ -62,6 +62,7 @@ from gyro_platform.reporting.analysis import analyse
 from gyro_platform.reporting.plots import (annotate_period, decimate, mark_no_input, plain_axis,
                                            plot_angle, pyplot, save_figure, time_axis)
 from gyro_platform.reporting.text import angle_unit, format_angle, format_period, period_caption
+from gyro_platform.wire.topics import DIAGNOSTICS_TOPIC
 import numpy as np
 
 SCENARIO, RATE, TIME_SCALE, PERIODS = 'aircraft', 5.0, 100.0, 2.0
@@ -119,7 +120,7 @@ class DiagnosticsWatch:
         self.message = ''
         self.matched = False            # the node has matched base_motion's publishers
         self._holders = []
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on, 10)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on, 10)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 

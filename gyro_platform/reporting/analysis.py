@@ -37,6 +37,7 @@ from gyro_platform.wire.cdr import (DECODED, heading_rotation, NAVSATFIX, STAMPE
                                     VECTOR3_STAMPED)
 from gyro_platform.wire.inputs import foreign_decoder, input_layout
 from gyro_platform.wire.schemas import message_class
+from gyro_platform.wire.topics import DIAGNOSTICS_TOPIC
 import numpy as np
 
 
@@ -44,7 +45,6 @@ BAND_S = (600.0, 4 * 3600.0)
 # custom_data key of a replay output: the input gate's counters (YAML mapping), written by
 # gyro_platform.bag_replay after the run
 COUNTERS_KEY = 'gyro_platform.counters'
-DIAGNOSTICS_TOPIC = '/diagnostics'
 MIN_PERIODS = 1.5           # record at least this many Schuler periods to measure the period
 # Beyond this tilt a pendulum's period grows with its amplitude, T = T0 (1 + θ0²/16 + ...)
 # (+0.19 % at 10°), and past 90° it tumbles: no period is claimed from such a record
