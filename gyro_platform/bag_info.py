@@ -15,8 +15,8 @@ import os
 import struct
 from typing import Iterator
 
-from gyro_platform.bag.data_section import (DataSection, MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE,
-                                            OP_SCHEMA, parse_channel, parse_schema)
+from gyro_platform.bag.data_section import (DataSection, MESSAGE_FIELDS, MESSAGE_HEAD, OP_CHANNEL,
+                                            OP_MESSAGE, OP_SCHEMA, parse_channel, parse_schema)
 from gyro_platform.bag.reader import BagReader
 from gyro_platform.bag.writer import INCOMPLETE_KEY
 from gyro_platform.reporting.analysis import gate_counters, no_input_spans
@@ -96,13 +96,13 @@ def scan_stamps(files: list[str], keep_last: tuple = (DIAGNOSTICS_TOPIC,)
                             keep.add(cid)
                 except (ValueError, UnicodeDecodeError, struct.error):
                     continue          # a damaged declaration: its messages count as undeclared
-            msgs = np.flatnonzero((op == OP_MESSAGE) & (length >= 22))
+            msgs = np.flatnonzero((op == OP_MESSAGE) & (length >= MESSAGE_FIELDS))
             if not msgs.size:
                 continue
             o = off[msgs]
             cids = buf[o + 9].astype(np.int64) | (buf[o + 10].astype(np.int64) << 8)
             logs = np.ascontiguousarray(buf[(o + 15)[:, None] + np.arange(8)]).view('<i8')[:, 0]
-            data_len = length[msgs] - 22
+            data_len = length[msgs] - MESSAGE_FIELDS
             d = o + MESSAGE_HEAD
             ok = data_len >= 12
             head = buf[np.where(ok, d, 0)[:, None] + np.arange(12)]

@@ -39,16 +39,15 @@ from gyro_platform.bag.reader import BagInfo, BagReader, BagReadError, file_meta
 from gyro_platform.bag.schemas import full_definition, SchemaError
 from gyro_platform.bag.writer import (BagExistsError, ChunkWriter, DEFAULTS_KEY, INCOMPLETE_KEY,
                                       LOG_OFFSET_KEY, LOSSES_KEY, PARAMETERS_KEY, REPAIRED_KEY)
-from gyro_platform.core.gate import (ACCELERATION, COUNTERS, FIX, Gate, OTHER, REJECTIONS,
-                                     VELOCITY)
+from gyro_platform.core.gate import ACCELERATION, COUNTERS, FIX, Gate, OTHER, REJECTIONS, VELOCITY
 from gyro_platform.node_parameters import (core_params, gate_values, imu_covariances,
                                            input_frame_names, node_values)
 from gyro_platform.pipeline import input_decoders, output_frames
 from gyro_platform.wire.cdr import heading_rotation, input_frames, message_size
 from gyro_platform.wire.chunk_builder import build_chunk
 from gyro_platform.wire.chunk_decoder import ChunkDecoder, Events
-from gyro_platform.wire.inputs import (accepted_types, canonical_type, input_layout,
-                                       INPUT_NAMES, VELOCITY_INPUT_OF_TYPE)
+from gyro_platform.wire.inputs import (accepted_types, canonical_type, input_layout, INPUT_NAMES,
+                                       VELOCITY_INPUT_OF_TYPE)
 from gyro_platform.wire.outputs import OUTPUT_QOS, OUTPUTS, TF_TOPIC
 from gyro_platform.wire.topics import ACCELERATION_TYPE, FIX_TYPE, ODOMETRY_TYPE
 import numpy as np

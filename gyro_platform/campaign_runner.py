@@ -143,11 +143,10 @@ def bag_motion(path: str, velocity_topic: str = '/base/velocity',
     stamps must increase strictly and every message must decode: a bag with resets or
     rejected samples is for ``gyro-platform replay``.
     """
-    from gyro_platform.wire.cdr import (BAD_QUATERNION, decode, DECODED, FOREIGN,
-                                        heading_rotation, ODOMETRY)
-    from gyro_platform.wire.inputs import accepted_types, foreign_decoder, input_layout
+    from gyro_platform.wire.cdr import heading_rotation, ODOMETRY
+    from gyro_platform.wire.inputs import accepted_types, input_layout, InputDecoder
     from gyro_platform.bag.reader import BagReader   # mcap and rclpy: only for bags
-    from gyro_platform.core.gate import ACCELERATION, FIX, VELOCITY
+    from gyro_platform.core.gate import ACCELERATION, BAD_ORIENTATION, FIX, VELOCITY
     stamps, velocity, accel, fixes = [], [], {}, []
     pending_fix = None
     reader = BagReader(path)
@@ -162,17 +161,16 @@ def bag_motion(path: str, velocity_topic: str = '/base/velocity',
         if layout is None:
             raise ValueError(f"{path}: topic '{topic}' has type {msg_type}, expected "
                              f'{accepted_types(kind)}')
-        status, ns, x, y, z = decode(np.frombuffer(data, dtype=np.uint8), layout, rot)
-        if status == FOREIGN:
-            if msg_type not in decoders:
-                decoders[msg_type] = foreign_decoder(msg_type, layout, rot)
-            status, ns, x, y, z = decoders[msg_type](data) or (status, ns, x, y, z)
-        if status == BAD_QUATERNION:
+        if (kind, msg_type) not in decoders:
+            decoders[kind, msg_type] = InputDecoder(kind, msg_type, rot)
+        event = decoders[kind, msg_type].event(data)
+        if event is None:
+            raise ValueError(f'{path}: a message on {topic} does not decode')
+        event_kind, ns, x, y, z = event
+        if event_kind == BAD_ORIENTATION:
             raise ValueError(f'{path}: an odometry message on {topic} has an orientation of '
                              f'norm {x:.9g}, not a unit quaternion: a campaign needs a clean '
                              'base motion (gyro-platform replay gates a bag)')
-        if status != DECODED:
-            raise ValueError(f'{path}: a message on {topic} does not decode')
         if kind == VELOCITY:
             stamps.append(ns)
             velocity.append((x, y, z))

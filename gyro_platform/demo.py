@@ -51,8 +51,8 @@ import tempfile
 import threading
 import time
 
-from gyro_platform.bag.chunks import ChunkDecoder, MAX_CHANNELS
-from gyro_platform.bag.data_section import DataSection, MESSAGE_HEAD
+from gyro_platform.bag.chunks import MAX_CHANNELS
+from gyro_platform.bag.data_section import DataSection, MESSAGE_FIELDS, MESSAGE_HEAD
 from gyro_platform.bag.reader import BagReader, BagReadError
 from gyro_platform.bag_replay import replay
 from gyro_platform.bag_report import write_plots
@@ -62,6 +62,7 @@ from gyro_platform.reporting.analysis import analyse
 from gyro_platform.reporting.plots import (annotate_period, decimate, mark_no_input, plain_axis,
                                            plot_angle, pyplot, save_figure, time_axis)
 from gyro_platform.reporting.text import angle_unit, format_angle, format_period, period_caption
+from gyro_platform.wire.chunk_decoder import ChunkDecoder
 from gyro_platform.wire.topics import DIAGNOSTICS_TOPIC
 import numpy as np
 
@@ -263,7 +264,7 @@ def output_digest(bag: str, topics=OUTPUTS) -> tuple[str, int]:
                 continue
             rec = ev.rec[sel]
             starts = ev.off[rec] + MESSAGE_HEAD
-            lengths = ev.length[rec] - 22
+            lengths = ev.length[rec] - MESSAGE_FIELDS
             index = np.repeat(starts - np.cumsum(lengths) + lengths, lengths) + np.arange(
                 int(lengths.sum()))
             streams[0].update(which[sel].astype('<i8').tobytes())

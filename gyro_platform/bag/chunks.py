@@ -13,9 +13,9 @@ A Message record: opcode (1 byte), body length (uint64 LE), then channel id (uin
 """
 from __future__ import annotations
 
-from gyro_platform.bag.data_section import (MESSAGE_FIELDS, MESSAGE_HEAD, OP_CHANNEL,
-                                            OP_MESSAGE, OP_MESSAGE_INDEX, OP_SCHEMA,
-                                            parse_channel, parse_schema, Records)
+from gyro_platform.bag.data_section import (MESSAGE_FIELDS, MESSAGE_HEAD, OP_CHANNEL, OP_MESSAGE,
+                                            OP_MESSAGE_INDEX, OP_SCHEMA, parse_channel,
+                                            parse_schema, Records)
 from gyro_platform.bag.read_errors import BagReadError, channel_redeclared
 from gyro_platform.jit import jit, jit_inline
 from gyro_platform.little_endian import put_u32, put_u64

@@ -19,8 +19,8 @@ import sys
 
 from gyro_platform.campaign_runner import (CampaignMismatchError, DEFAULT_BATCH_SIZE,
                                            DEFAULT_ENVELOPE_POINTS, run_campaign)
-from gyro_platform.campaign_sweep import (check_options, check_sizes, summary_table,
-                                          sweep_members, swept_values, TUNING_RATIO, write_swept)
+from gyro_platform.campaign_sweep import (check_options, check_sizes, summary_table, sweep_members,
+                                          swept_values, TUNING_RATIO, write_swept)
 from gyro_platform.core.campaign_batches import batch_bounds
 from gyro_platform.core.parameters import ParameterError
 from gyro_platform.motion_arguments import add_motion_arguments, motion_of, motion_title

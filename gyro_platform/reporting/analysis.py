@@ -21,9 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import math
 
-from gyro_platform.bag.chunks import ChunkDecoder
-from gyro_platform.bag.data_section import DataSection, MESSAGE_HEAD
+from gyro_platform.bag.data_section import DataSection, MESSAGE_FIELDS, MESSAGE_HEAD
 from gyro_platform.bag.reader import BagReader, BagReadError
+from gyro_platform.bag.schemas import message_class
 from gyro_platform.bag.writer import DEFAULTS_KEY, INCOMPLETE_KEY, LOSSES_KEY, PARAMETERS_KEY
 from gyro_platform.core.dead_reckoning import DeadReckoner
 from gyro_platform.core.gate import ACCELERATION, FIX, REJECTIONS, STATUS_NO_FIX, VELOCITY
@@ -35,8 +35,8 @@ from gyro_platform.reporting.text import (format_period, input_summary, loss_sum
                                           ROUND_OFF_RAD)
 from gyro_platform.wire.cdr import (DECODED, heading_rotation, NAVSATFIX, STAMPED_VECTOR,
                                     VECTOR3_STAMPED)
+from gyro_platform.wire.chunk_decoder import ChunkDecoder
 from gyro_platform.wire.inputs import foreign_decoder, input_layout
-from gyro_platform.wire.schemas import message_class
 from gyro_platform.wire.topics import DIAGNOSTICS_TOPIC
 import numpy as np
 
@@ -281,7 +281,7 @@ def _read_series(reader: BagReader, tilt_topic: str, fix_topic: str, velocity_to
     """
     Stamps and values of the tilt, fix and velocity topics, and the last /diagnostics.
 
-    A chunk at a time, decoded in compiled code (:mod:`gyro_platform.bag.chunks`), the
+    A chunk at a time, decoded in compiled code (:mod:`gyro_platform.wire.chunk_decoder`), the
     velocity in whatever input type the bag holds it: memory is the series themselves.
     Returns (tilt ns, tilt (N, 3), fixes (M, 3) lat/lon/status, velocity ns, velocity (K, 3),
     the CDR bytes of the last /diagnostics or None).
@@ -319,7 +319,8 @@ def _read_series(reader: BagReader, tilt_topic: str, fix_topic: str, velocity_to
                 if hits.size:
                     r = int(ev.rec[hits[-1]])
                     start = int(ev.off[r]) + MESSAGE_HEAD
-                    last_diagnostics = records.data[start:start + int(ev.length[r]) - 22]
+                    end = start + int(ev.length[r]) - MESSAGE_FIELDS
+                    last_diagnostics = records.data[start:end]
 
     def joined(kind):
         stamps, values = parts[kind]

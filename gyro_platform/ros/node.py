@@ -51,8 +51,7 @@ from gyro_platform.core.gate import ACCELERATION, BAD_FRAME, FIX, VELOCITY
 from gyro_platform.core.parameters import ParameterError
 from gyro_platform.node_parameters import (input_frame_names, NODE_BY_NAME, NODE_NAME,
                                            NODE_PARAMETERS)
-from gyro_platform.pipeline import (errors_on, PlatformPipeline, step_figures, tilt_of,
-                                    warm_up)
+from gyro_platform.pipeline import errors_on, PlatformPipeline, step_figures, tilt_of, warm_up
 from gyro_platform.ros.console import (assumption_lines, start_lines, status_line, summary_lines,
                                        wrong_type_line)
 from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message

@@ -29,12 +29,11 @@ from __future__ import annotations
 from typing import Callable
 
 from gyro_platform.bag.schemas import message_class, SchemaError, split_type
-from gyro_platform.core.gate import (ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX,
-                                     VELOCITY)
+from gyro_platform.core.gate import ACCELERATION, BAD_FRAME, BAD_ORIENTATION, FIX, VELOCITY
 from gyro_platform.jit import jit_inline
-from gyro_platform.wire.cdr import (ANY_FRAME, BAD_QUATERNION, decode, DECODED, FOREIGN,
-                                    NAVSATFIX, NO_ROTATION, ODOMETRY, STAMPED_VECTOR,
-                                    TWIST_WITH_COVARIANCE, WRONG_FRAME)
+from gyro_platform.wire.cdr import (ANY_FRAME, BAD_QUATERNION, decode, DECODED, FOREIGN, NAVSATFIX,
+                                    NO_ROTATION, ODOMETRY, STAMPED_VECTOR, TWIST_WITH_COVARIANCE,
+                                    WRONG_FRAME)
 from gyro_platform.wire.topics import (ACCELERATION_TYPE, FIX_TYPE, ODOMETRY_TYPE,
                                        TWIST_WITH_COVARIANCE_TYPE, VELOCITY_INPUTS, VELOCITY_TYPE)
 import numpy as np
