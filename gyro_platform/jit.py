@@ -1,7 +1,8 @@
 """
 The one switch between compiled and plain-Python kernels.
 
-Every kernel function is decorated with :data:`jit` (or :data:`jit_inline`, :data:`jit_parallel`).
+Every kernel function is decorated with :data:`jit` (or :data:`jit_inline`, :data:`jit_parallel`),
+and :func:`tuple_setitem` builds fixed-size tuples item by item in either mode.
 With numba importable they are compiled on first use and cached next to their source
 (``cache=True``), so later processes load machine code.  Without numba the decorators return
 the functions unchanged: the same scalar code runs as plain Python (about 200 times slower),
@@ -32,12 +33,18 @@ _FINGERPRINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '__pycac
 
 
 def sources_fingerprint(package: str = _PACKAGE) -> str:
-    """Return the SHA-256 of the package's compiled sources: the ``.py`` files with ``@jit``."""
+    """
+    Return the SHA-256 of the package's compiled sources.
+
+    The ``.py`` files with ``@jit``, and every module of a ``kernel`` folder: the slot tables
+    there (core/kernel/layout.py, error_registry.py) become ints numba freezes into the
+    machine code of other files.
+    """
     digest = hashlib.sha256()
     for path in sorted(glob.glob(os.path.join(package, '**', '*.py'), recursive=True)):
         with open(path, 'rb') as f:
             text = f.read()
-        if b'@jit' in text:
+        if b'@jit' in text or 'kernel' in os.path.relpath(path, package).split(os.sep)[:-1]:
             digest.update(os.path.relpath(path, package).encode())
             digest.update(text)
     return digest.hexdigest()
@@ -82,6 +89,7 @@ if HAVE_NUMBA:
     jit_inline = numba.njit(inline='always', **_OPTIONS)
     jit_parallel = numba.njit(parallel=True, **_OPTIONS)
     prange = numba.prange
+    from numba.cpython.unsafe.tuple import tuple_setitem
 else:
     def jit(function):
         """Return ``function`` unchanged (no numba)."""
@@ -89,5 +97,9 @@ else:
 
     jit_inline = jit_parallel = jit
     prange = range
+
+    def tuple_setitem(values: tuple, index: int, value) -> tuple:
+        """Return ``values`` with item ``index`` replaced (numba's tuple_setitem)."""
+        return values[:index] + (value,) + values[index + 1:]
     warnings.warn(f'numba is not importable ({_WHY}); gyro_platform runs its kernels as plain '
                   'Python, about 200 times slower', RuntimeWarning, stacklevel=2)

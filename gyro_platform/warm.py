@@ -5,7 +5,8 @@ Compile (or load from the cache) every kernel the node, the commands and the tes
 kernel on its first use on a machine and caches the machine code next to the installed
 source, so later processes load it (well under a second) instead of compiling it (a minute or
 two).  Each call below has the argument types the package's own calls have, so nothing is
-compiled again at run time.
+compiled again at run time.  :func:`warm_node` is the node's own warm-up: the kernels it runs,
+loaded before its first input.
 """
 from __future__ import annotations
 
@@ -19,11 +20,11 @@ from gyro_platform.bag_replay import replay
 from gyro_platform.core.dead_reckoning import DeadReckoner
 from gyro_platform.core.ensemble import simulate_ensemble
 from gyro_platform.core.gate import Gate, VELOCITY
-from gyro_platform.core.kernel.layout import OUT_SIZE
+from gyro_platform.core.kernel.face import new_rows
 from gyro_platform.core.simulator import simulate, Simulator
 from gyro_platform.progress import ProgressBar
-from gyro_platform.wire.cdr import (decode, heading_rotation, ODOMETRY, PlatformEncoder,
-                                    STAMPED_VECTOR, TF)
+from gyro_platform.wire.cdr import (decode, heading_rotation, input_frames, ODOMETRY,
+                                    PlatformEncoder, STAMPED_VECTOR, TF)
 import numpy as np
 
 
@@ -52,12 +53,31 @@ def _gate() -> None:
     gate.flush()
 
 
+def _encoders() -> None:
+    for which in range(TF + 1):
+        PlatformEncoder('enu').encode(which, 0, new_rows())
+
+
 def _cdr() -> None:
     decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR)
     # every velocity layout (Odometry rotated by a heading) is the same kernel signature
     decode(np.zeros(4, dtype=np.uint8), ODOMETRY, heading_rotation(30.0))
-    for which in range(TF + 1):
-        PlatformEncoder('enu').encode(which, 0, np.zeros(OUT_SIZE))
+    _encoders()
+
+
+def warm_node(params: dict, limits: dict) -> None:
+    """
+    Run a throw-away gate of the node's parameters and limits, a decoder and the encoders.
+
+    The node calls it before it takes input: on a fresh install the kernels compile here;
+    otherwise the first sample would block the executor for up to a second and the
+    best-effort input queue would overflow.
+    """
+    gate = Gate(params, limits)
+    for k in range(3):  # moving east at 1 m/s: every trihedron is defined
+        gate.push(VELOCITY, k * 10_000_000, 1.0, 0.0, 0.0)
+    decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR, frames=input_frames('enu', 'odom'))
+    _encoders()
 
 
 def _bags() -> None:

@@ -9,11 +9,10 @@ pivot are one computation.
 from __future__ import annotations
 
 from gyro_platform.core.kernel.batch import reckon
-from gyro_platform.core.kernel.layout import M_ERRVAL, make_config, new_memory
+from gyro_platform.core.kernel.face import failed_value, new_state
 from gyro_platform.core.kernel_status import kernel_error
-from gyro_platform.core.parameters import EARTH_RADIUS, validate_params
+from gyro_platform.core.parameters import EARTH_RADIUS
 from gyro_platform.core.simulator import sample_arrays
-from gyro_platform.core.systems import build_system
 import numpy as np
 
 
@@ -34,12 +33,11 @@ class DeadReckoner:
 
     def __init__(self, earth_radius: float = EARTH_RADIUS, initial_latitude: float = 0.0,
                  initial_longitude: float = 0.0, max_step: float = 0.01):
-        params = validate_params({'earth_radius': earth_radius, 'earth_rate': 0.0,
-                                  'reference_trihedron': 'geographic', 'max_step': max_step,
-                                  'initial_latitude': initial_latitude,
-                                  'initial_longitude': initial_longitude})
-        self.config = make_config(build_system(params), params)
-        self.memory = new_memory()
+        state = new_state({'earth_radius': earth_radius, 'earth_rate': 0.0,
+                           'reference_trihedron': 'geographic', 'max_step': max_step,
+                           'initial_latitude': initial_latitude,
+                           'initial_longitude': initial_longitude})
+        self.config, self.memory = state.config, state.memory
 
     def track(self, t, velocity_enu, acceleration_enu=None,
               position=None) -> tuple[np.ndarray, np.ndarray]:
@@ -57,7 +55,7 @@ class DeadReckoner:
                            acc is not None, np.zeros((1, 2)) if pos is None else pos,
                            pos is not None, len(t), lat, lon)
         if status:
-            raise kernel_error(status, float(self.memory[M_ERRVAL]), t=t[i], velocity=vel[i],
+            raise kernel_error(status, failed_value(self.memory), t=t[i], velocity=vel[i],
                                acceleration=None if acc is None else acc[i],
                                position=None if pos is None else pos[i])
         return lat, lon

@@ -12,22 +12,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from gyro_platform.core.kernel import batch
-from gyro_platform.core.kernel.layout import (C_FORM, C_IDEAL, C_NEED_DARBOUX, C_SPIN_LAW,
-                                              C_TRIHEDRON, C_TWO_H, KIN_SIZE, make_config,
-                                              new_memory, NOISE_SIZE, STAGES)
+from gyro_platform.core.kernel.face import (config_value, ensemble_buffers, final_field,
+                                            info_field, new_finals, new_info, new_memory,
+                                            new_stage_kinematics, new_state, switches)
 from gyro_platform.core.kernel_status import kernel_error, NonFiniteStateError
 from gyro_platform.core.parameters import CORE_BY_NAME, ParameterError, validate_params
 from gyro_platform.core.simulator import sample_arrays
-from gyro_platform.core.systems import build_system
 import numpy as np
 
 KEEP = ('all', 'tilt', 'summary')
 # Parameters that shape the shared track: members that differ in one get a track of their own.
 TRACK_PARAMETERS = ('earth_radius', 'gravity', 'earth_rate', 'initial_latitude',
                     'initial_longitude', 'max_step')
-# Configuration codes a group shares too: the track's kinematics depend on the first two, and
-# the vectorised member loop needs one form, spin law and ideal frame for all.
-SHARED_CODES = (C_TRIHEDRON, C_NEED_DARBOUX, C_FORM, C_SPIN_LAW, C_IDEAL)
+# A group shares the configuration's switches too (kernel.face.SWITCHES): the track's
+# kinematics depend on the trihedron's, and the vectorised member loop needs one form, spin law
+# and ideal frame for all.
 BLOCK_STEPS = 4096  # RK4 steps of kinematics kept at a time (4096 x 5 x 13 x 8 B = 2 MB)
 MAX_BLOCK_STEPS = 1 << 20  # a longer interval than BLOCK_STEPS grows the block up to this
 
@@ -126,12 +125,12 @@ def simulate_ensemble(params: dict | None, t, velocity_enu, acceleration_enu=Non
         res.tilt = np.zeros((m_count, n))
     groups: dict[tuple, list[int]] = {}
     for i, p in enumerate(members):
-        key = tuple(p[name] for name in TRACK_PARAMETERS) + tuple(cfgs[i, SHARED_CODES])
+        key = tuple(p[name] for name in TRACK_PARAMETERS) + tuple(switches(cfgs[i]))
         groups.setdefault(key, []).append(i)
     motion = (t, vel, np.zeros((1, 3)) if acc is None else acc, acc is not None,
               np.zeros((1, 2)) if pos is None else pos, pos is not None)
     for g, rows in enumerate(groups.values()):
-        _run_group(members[rows[0]], cfgs, np.array(rows), index[rows], motion, keep, res,
+        _run_group(cfgs, np.array(rows), index[rows], motion, keep, res,
                    track_outputs=(g == 0))
     return res
 
@@ -183,23 +182,22 @@ def _validated(p: dict, member: int) -> dict:
 
 
 def _config(p: dict, member: int) -> np.ndarray:
-    """Return the configuration vector of one member's parameters."""
+    """Return the configuration vector of one member's parameters (validated)."""
     try:
-        return make_config(build_system(p), p, member)
+        return new_state(p, member, validated=True).config
     except ParameterError as err:
         raise ParameterError(err.name, f'member {member}: {err}') from None
 
 
-def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, names: np.ndarray, motion: tuple,
-               keep, res, track_outputs: bool) -> None:
+def _run_group(cfgs: np.ndarray, index: np.ndarray, names: np.ndarray, motion: tuple, keep,
+               res, track_outputs: bool) -> None:
     """Run the members ``index`` (rows; ``names``: their member indices) into ``res``."""
     t, vel, acc, has_acc, pos, has_pos = motion
     n = t.shape[0]
     cfg_g = np.ascontiguousarray(cfgs[index])
     track_cfg = cfg_g[0]
     mem = new_memory()
-    kin = np.zeros((BLOCK_STEPS, STAGES, KIN_SIZE))
-    init_kin = np.zeros((2, KIN_SIZE))
+    kin, init_kin = new_stage_kinematics(BLOCK_STEPS)
     m_count = len(index)
     # structure of arrays in whole chunks of members, the member index innermost; the pad
     # members repeat member 0 (finite numbers) and are dropped at the end
@@ -207,13 +205,12 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, names: np.ndarray, 
     chunks = -(-m_count // chunk)
     padded = np.concatenate([cfg_g, np.repeat(cfg_g[:1], chunks * chunk - m_count, 0)])
     cfg_t = np.ascontiguousarray(padded.reshape(chunks, chunk, -1).transpose(0, 2, 1))
-    z = np.zeros((chunks, 8, chunk))
-    noise = np.zeros((chunks, NOISE_SIZE, chunk))
+    z, noise = ensemble_buffers(chunks, chunk)
     status = np.zeros((chunks, chunk), dtype=np.int64)
     fail = np.zeros((chunks, chunk))
     best = np.zeros((chunks, 3, chunk))
     best[:, 0] = -1.0
-    final = np.zeros((chunks * chunk, 12))
+    final = new_finals(chunks * chunk)
     keep_code = {'all': 2, 'tilt': 1, 'summary': 0}[keep]
     dummy4, dummy3, dummy1 = np.zeros((1, 1, 4)), np.zeros((1, 1, 3)), np.zeros((1, 1))
     ori = np.zeros((m_count, n, 4)) if keep == 'all' else dummy4
@@ -222,7 +219,7 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, names: np.ndarray, 
     tilt = np.zeros((m_count, n)) if keep != 'summary' else dummy1
     done = 0
     while done < n:
-        info = np.zeros((min(n - done, BLOCK_STEPS), batch.INFO_SIZE))
+        info = new_info(min(n - done, BLOCK_STEPS))
         st, val, count, _ = batch.track_block(track_cfg, mem, t, vel, acc, has_acc, pos,
                                               has_pos, done, info.shape[0], kin, info,
                                               init_kin)
@@ -236,18 +233,18 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, names: np.ndarray, 
                 raise ValueError(f'the sample interval ending at t={t[done]!r} s needs '
                                  f'{int(val):,} RK4 steps of max_step, more than an ensemble '
                                  f'takes ({MAX_BLOCK_STEPS:,}): raise max_step')
-            kin = np.zeros((int(val), STAGES, KIN_SIZE))
+            kin, _ = new_stage_kinematics(int(val))
             continue
         batch.members_block(padded, cfg_t, z, noise, status, fail, kin, info, init_kin, done,
                             count, keep_code, m_count, ori, err, tilt, ang, best, final)
         if track_outputs:
-            res.latitude[done:done + count] = info[:count, batch.I_LAT]
-            res.longitude[done:done + count] = info[:count, batch.I_LON]
+            res.latitude[done:done + count] = info_field(info, 'lat')[:count]
+            res.longitude[done:done + count] = info_field(info, 'lon')[:count]
         failed = np.flatnonzero(status.reshape(-1)[:m_count])
         if failed.size:
             m = failed[0]
             cause = kernel_error(int(status.flat[m]), float(fail.flat[m]),
-                                 two_h=float(cfg_g[m, C_TWO_H]))
+                                 two_h=float(config_value(cfg_g[m], 'two_h')))
             raise ParameterError('angular_momentum', f'member {int(names[m])}: '
                                  + str(cause).split(': ', 1)[1])
         bad = np.flatnonzero(~np.isfinite(z).all(axis=1).reshape(-1)[:m_count])
@@ -263,10 +260,10 @@ def _run_group(p: dict, cfgs: np.ndarray, index: np.ndarray, names: np.ndarray, 
     res.max_tilt[index] = 2.0 * np.arctan(np.sqrt(best[0]))
     res.max_tilt_time[index] = t[best[1].astype(np.int64)]
     res.max_norm_error[index] = best[2]
-    res.final_orientation[index] = final[:, 0:4]
-    res.final_error[index] = final[:, 4:8]
-    res.final_tilt[index] = final[:, 8]
-    res.final_error_angles[index] = final[:, 9:12]
+    res.final_orientation[index] = final_field(final, 'orientation')
+    res.final_error[index] = final_field(final, 'error')
+    res.final_tilt[index] = final_field(final, 'tilt')
+    res.final_error_angles[index] = final_field(final, 'error_angles')
     if keep == 'all':
         res.orientation[index], res.error[index], res.error_angles[index] = ori, err, ang
     if keep != 'summary':

@@ -1,33 +1,31 @@
 """
 The instrument errors seen from Python: what a simulator applied, and the sources of a budget.
 
-The errors themselves are parameters (``gyro_platform.core.parameters.ERROR_PARAMETERS``) and
-act in the kernels (``gyro_platform.core.kernel.drift``).  Here:
+Each source is declared once, in ``gyro_platform.core.kernel.error_registry`` (its parameters,
+rows of ``gyro_platform.core.parameters.ERROR_PARAMETERS``, and its configuration slots); it
+acts in the kernels (``gyro_platform.core.kernel.drift``).  Here:
 
 * :func:`applied` reads the ground truth a simulator's memory keeps since its start: the drift
   angle ∫ε dt, the torque impulse ∫L dt, the time integrated and the current Gauss-Markov
   bias; :func:`mean_applied` turns two readings into the mean drift rate and torque between
   them (the node's /diagnostics);
 * :data:`SOURCES` are the error sources of an error budget, each a set of parameters that is
-  switched on alone.
+  switched on alone (:data:`ZERO`: all of them off).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gyro_platform.core.kernel.layout import M_DRIFT_ANGLE, M_ERROR_TIME, M_IMPULSE, M_NOISE
+from gyro_platform.core.kernel.error_registry import ERROR_SOURCES
+from gyro_platform.core.kernel.face import drift_bias, memory_field
+from gyro_platform.core.parameters import CORE_BY_NAME
 import numpy as np
 
 # source name -> (its parameters, what it is)
-SOURCES = {
-    'torque': (('disturbance_torque',), 'constant disturbance torque'),
-    'torque_noise': (('torque_noise_density',), 'white disturbance torque'),
-    'drift': (('drift_rate',), 'constant gyro drift'),
-    'drift_bias': (('drift_bias_sigma',), 'Gauss-Markov gyro bias'),
-    'drift_noise': (('drift_noise_density',), 'white gyro drift (angle random walk)'),
-}
-ZERO = {'disturbance_torque': [0.0, 0.0, 0.0], 'drift_rate': [0.0, 0.0, 0.0],
-        'drift_noise_density': 0.0, 'drift_bias_sigma': 0.0, 'torque_noise_density': 0.0}
+SOURCES = {source.name: (source.parameters, source.description) for source in ERROR_SOURCES}
+# every source's parameters at zero: the ideal instrument
+ZERO = {name: [0.0, 0.0, 0.0] if CORE_BY_NAME[name].kind == 'vector3' else 0.0
+        for keys, _ in SOURCES.values() for name in keys}
 
 
 def active_sources(params: dict) -> list[str]:
@@ -56,10 +54,10 @@ class Applied:
 
 def applied(memory: np.ndarray) -> Applied:
     """Read the ground truth from a simulator's memory vector."""
-    return Applied(drift_angle=memory[M_DRIFT_ANGLE:M_DRIFT_ANGLE + 3].copy(),
-                   torque_impulse=memory[M_IMPULSE:M_IMPULSE + 2].copy(),
-                   time=float(memory[M_ERROR_TIME]),
-                   drift_bias=memory[M_NOISE + 4:M_NOISE + 7].copy())
+    return Applied(drift_angle=memory_field(memory, 'drift_angle').copy(),
+                   torque_impulse=memory_field(memory, 'impulse').copy(),
+                   time=float(memory_field(memory, 'error_time')),
+                   drift_bias=drift_bias(memory).copy())
 
 
 def mean_applied(now: Applied, before: Applied) -> tuple[np.ndarray, np.ndarray] | None:

@@ -2,19 +2,20 @@
 What a kernel status means, in words: the one place where a status becomes a message.
 
 The kernels return a status code and leave the offending value in the simulator's memory
-(:mod:`gyro_platform.core.kernel.layout`); :func:`kernel_error` turns the pair into the
-exception ``Simulator.step``, ``simulate()`` and the ensembles raise, and :func:`kernel_message`
-into the sentence the input gate reports for a sample the simulator refused.
+(:func:`gyro_platform.core.kernel.face.failed_value` reads it); :func:`kernel_error` turns the
+pair into the exception ``Simulator.step``, ``simulate()`` and the ensembles raise, and
+:func:`kernel_message` into the sentence the input gate reports for a sample the simulator
+refused.
 """
 from __future__ import annotations
 
 import math
 
-from gyro_platform.core.kernel.layout import (ERR_ACCELERATION, ERR_ANGULAR_MOMENTUM, ERR_FIX,
-                                              ERR_NONFINITE, ERR_ORDER, ERR_POLE, ERR_SLOW,
-                                              ERR_STEPS, ERR_TIME, ERR_VELOCITY,
-                                              LATITUDE_LIMIT_DEG, MAX_INTERVAL_STEPS)
-from gyro_platform.core.parameters import ParameterError
+from gyro_platform.core.kernel.face import (ERR_ACCELERATION, ERR_ANGULAR_MOMENTUM, ERR_FIX,
+                                            ERR_NONFINITE, ERR_ORDER, ERR_POLE, ERR_SLOW,
+                                            ERR_STEPS, ERR_TIME, ERR_VELOCITY,
+                                            MAX_INTERVAL_STEPS)
+from gyro_platform.core.parameters import LATITUDE_LIMIT_DEG, ParameterError
 
 
 class KinematicsError(ValueError):

@@ -239,7 +239,6 @@ ERROR_PARAMETERS: tuple[ParamSpec, ...] = (
        '(simulate(), the node, the replay); ensemble members draw streams of their own.',
        low=0, high=2**53, structural=True),
 )
-ERROR_NAMES = tuple(spec.name for spec in ERROR_PARAMETERS)
 CORE_PARAMETERS = CORE_PARAMETERS + ERROR_PARAMETERS
 CORE_BY_NAME = {spec.name: spec for spec in CORE_PARAMETERS}
 

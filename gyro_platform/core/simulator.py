@@ -17,14 +17,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from gyro_platform.core.kernel.batch import run_samples
-from gyro_platform.core.kernel.layout import (M_ERRVAL, M_SEEDED, M_STARTED, M_Y, make_config,
-                                              new_memory, O_ANG, O_ERR, O_F, O_H, O_LAT, O_LON,
-                                              O_N, O_NORM, O_ORI, O_T, O_TILT, O_W, OUT_SIZE,
-                                              STATE_SIZE, Y_PSI)
+from gyro_platform.core.kernel.face import (failed_value, integrated_state, new_rows, new_state,
+                                            output, restart, started)
 from gyro_platform.core.kernel.step import sample_step
 from gyro_platform.core.kernel_status import kernel_error
-from gyro_platform.core.parameters import validate_params
-from gyro_platform.core.systems import build_system
 import numpy as np
 
 
@@ -58,15 +54,17 @@ class PlatformState:
     @classmethod
     def from_row(cls, row: np.ndarray, t: float | None = None,
                  stamp_ns: int | None = None) -> 'PlatformState':
-        """Make the state of one kernel output vector (copied)."""
-        return cls(t=float(row[O_T]) if t is None else t,
-                   orientation=row[O_ORI:O_ORI + 4].copy(),
-                   error=row[O_ERR:O_ERR + 4].copy(), tilt=float(row[O_TILT]),
-                   error_angles=row[O_ANG:O_ANG + 3].copy(), latitude=float(row[O_LAT]),
-                   longitude=float(row[O_LON]), norm_error=float(row[O_NORM]),
-                   substeps=int(row[O_N]), step=float(row[O_H]), stamp_ns=stamp_ns,
-                   angular_velocity=row[O_W:O_W + 3].copy(),
-                   specific_force=row[O_F:O_F + 3].copy())
+        """Make the state of one kernel output row (copied)."""
+        return cls(t=float(output(row, 't')) if t is None else t,
+                   orientation=output(row, 'orientation').copy(),
+                   error=output(row, 'error').copy(), tilt=float(output(row, 'tilt')),
+                   error_angles=output(row, 'error_angles').copy(),
+                   latitude=float(output(row, 'latitude')),
+                   longitude=float(output(row, 'longitude')),
+                   norm_error=float(output(row, 'norm_error')),
+                   substeps=int(output(row, 'substeps')), step=float(output(row, 'step')),
+                   stamp_ns=stamp_ns, angular_velocity=output(row, 'angular_velocity').copy(),
+                   specific_force=output(row, 'specific_force').copy())
 
 
 def _vector(value, size: int) -> tuple:
@@ -95,12 +93,10 @@ class Simulator:
     """
 
     def __init__(self, params: dict | None = None):
-        self.params = validate_params(params)
-        self.system = build_system(self.params)
-        self.config = make_config(self.system, self.params)
-        self.memory = new_memory()
+        state = new_state(params)
+        self.params, self.system = state.params, state.system
+        self.config, self.memory, self._out = state.config, state.memory, state.row
         self.sample_count = 0
-        self._out = np.empty(OUT_SIZE)
 
     def reset(self) -> None:
         """
@@ -109,7 +105,7 @@ class Simulator:
         The instrument errors' random streams go on (a restart draws new noise, not the same
         again), as in the node and the replay when their input gate restarts.
         """
-        self.memory[:M_SEEDED] = 0.0
+        restart(self.memory)
         self.sample_count = 0
 
     @property
@@ -121,12 +117,9 @@ class Simulator:
         Λ is the instrument trihedron relative to the reference trihedron (scalar first);
         ψ_free, φ, L in rad.
         """
-        if self.memory[M_STARTED] == 0.0:
+        if not started(self.memory):
             return None
-        y = self.memory[M_Y:M_Y + STATE_SIZE]
-        if self.system.spin_law == 'gyrocompass':
-            return np.concatenate([y[:5], y[Y_PSI:]])
-        return y.copy()
+        return integrated_state(self.memory, self.system.spin_law == 'gyrocompass')
 
     def step(self, t: float, velocity_enu, acceleration_enu=None, position=None) -> PlatformState:
         """
@@ -175,7 +168,7 @@ class Simulator:
             raise ValueError(_shape_message(t, velocity_enu, acceleration_enu, position)) \
                 from None
         if status:  # nothing was committed
-            raise kernel_error(status, float(self.memory[M_ERRVAL]), index=self.sample_count,
+            raise kernel_error(status, failed_value(self.memory), index=self.sample_count,
                                two_h=2 * self.system.angular_momentum, t=t,
                                velocity=velocity_enu, acceleration=acceleration_enu,
                                position=position)
@@ -219,11 +212,13 @@ class SimulationResult:
 
     @classmethod
     def from_rows(cls, t: np.ndarray, rows: np.ndarray) -> 'SimulationResult':
-        """Make the result of kernel output vectors (N, OUT_SIZE) (views into ``rows``)."""
-        return cls(t=t, orientation=rows[:, O_ORI:O_ORI + 4], error=rows[:, O_ERR:O_ERR + 4],
-                   tilt=rows[:, O_TILT], error_angles=rows[:, O_ANG:O_ANG + 3],
-                   latitude=rows[:, O_LAT], longitude=rows[:, O_LON], norm_error=rows[:, O_NORM],
-                   angular_velocity=rows[:, O_W:O_W + 3], specific_force=rows[:, O_F:O_F + 3])
+        """Make the result of kernel output rows (N, ...) (views into ``rows``)."""
+        return cls(t=t, orientation=output(rows, 'orientation'), error=output(rows, 'error'),
+                   tilt=output(rows, 'tilt'), error_angles=output(rows, 'error_angles'),
+                   latitude=output(rows, 'latitude'), longitude=output(rows, 'longitude'),
+                   norm_error=output(rows, 'norm_error'),
+                   angular_velocity=output(rows, 'angular_velocity'),
+                   specific_force=output(rows, 'specific_force'))
 
 
 def sample_arrays(t, velocity_enu, acceleration_enu=None, position=None, *, columns=3):
@@ -275,13 +270,13 @@ def simulate(params: dict | None, t, velocity_enu, acceleration_enu=None,
     sim = Simulator(params)
     t, vel, acc, pos = sample_arrays(t, velocity_enu, acceleration_enu, position)
     n = t.shape[0]
-    rows = np.empty((n, OUT_SIZE))
+    rows = new_rows(n)
     zeros = np.zeros((1, 3))
     status, i = run_samples(sim.config, sim.memory, t, vel, zeros if acc is None else acc,
                             acc is not None, np.zeros((1, 2)) if pos is None else pos,
                             pos is not None, n, rows)
     if status:
-        raise kernel_error(status, float(sim.memory[M_ERRVAL]), index=int(i),
+        raise kernel_error(status, failed_value(sim.memory), index=int(i),
                            two_h=2 * sim.system.angular_momentum, t=t[i], velocity=vel[i],
                            acceleration=None if acc is None else acc[i],
                            position=None if pos is None else pos[i])

@@ -15,18 +15,17 @@ import math
 
 from gyro_platform.core.kernel.drift import drift_z
 from gyro_platform.core.kernel.kinematics import attitude_kinematics, degrees_lat_lon
-from gyro_platform.core.kernel.layout import (C_ERRORS, C_FORM, CFG_SIZE, GYROCOMPASS, KIN_SIZE,
-                                              M_COUNT, M_ERRVAL, M_STARTED, M_T, NOISE_SIZE, OK,
-                                              OUT_SIZE, STAGES)
+from gyro_platform.core.kernel.layout import (C_ERRORS, C_FORM, CFG_SIZE, CFG_SWITCHES, FIN_SIZE,
+                                              GYROCOMPASS, I_CH, I_CHI, I_H, I_K, I_LAT, I_LON,
+                                              I_N, I_SH, I_SHI, KIN_SIZE, M_COUNT, M_ERRVAL,
+                                              M_STARTED, M_T, NOISE_SIZE, OK, OUT_SIZE, STAGES)
 from gyro_platform.core.kernel.step import (attitude_step, begin_sample, check_sample,
                                             checked_step, config_tuple, end_sample, error_step,
-                                            first_attitude, initial_attitude_state, outputs,
-                                            track_step)
-from gyro_platform.jit import jit, jit_inline, jit_parallel, prange
+                                            first_attitude, initial_attitude_state, NO_CONFIG,
+                                            outputs, track_step)
+from gyro_platform.jit import jit, jit_inline, jit_parallel, prange, tuple_setitem
 import numpy as np
 
-# per-sample track information of an ensemble block (info rows)
-I_N, I_H, I_K, I_CH, I_SH, I_CHI, I_SHI, I_LAT, I_LON, INFO_SIZE = range(10)
 # members advanced side by side: a chunk's state is (8, MEMBER_CHUNK), the member innermost
 MEMBER_CHUNK = 64
 
@@ -196,12 +195,10 @@ def init_row(init_kin, g):
 @jit_inline
 def config_row(cfgs, m):
     """:func:`config_tuple` of row m of a (M, CFG_SIZE) array, without making a view."""
-    return (cfgs[m, 0], cfgs[m, 1], cfgs[m, 2], cfgs[m, 3], cfgs[m, 4], cfgs[m, 5],
-            cfgs[m, 6], cfgs[m, 7], cfgs[m, 8], cfgs[m, 9], cfgs[m, 10], cfgs[m, 11],
-            cfgs[m, 12], cfgs[m, 13], cfgs[m, 14], cfgs[m, 15], cfgs[m, 16], cfgs[m, 17],
-            cfgs[m, 18], cfgs[m, 19], cfgs[m, 20], cfgs[m, 21], cfgs[m, 22], cfgs[m, 23],
-            cfgs[m, 24], cfgs[m, 25], cfgs[m, 26], cfgs[m, 27], cfgs[m, 28], cfgs[m, 29],
-            cfgs[m, 30], cfgs[m, 31], cfgs[m, 32], cfgs[m, 33], cfgs[m, 34])
+    out = NO_CONFIG
+    for j in range(CFG_SIZE):
+        out = tuple_setitem(out, j, cfgs[m, j])
+    return out
 
 
 @jit_inline
@@ -209,16 +206,14 @@ def member_config(cf, form, cfg_t, k):
     """
     Return the configuration tuple of member k of a chunk.
 
-    The shared codes of cf with ``form`` (a constant at the call, so the branches on it fold
-    away and the member loop is straight-line) and k's numbers from cfg_t (CFG_SIZE, chunk).
+    The shared switches of cf with ``form`` (a constant at the call, so the branches on it
+    fold away and the member loop is straight-line) and k's numbers from cfg_t (CFG_SIZE,
+    chunk).
     """
-    return (cf[0], cf[1], form, cf[3], cf[4], cfg_t[5, k], cfg_t[6, k], cfg_t[7, k],
-            cfg_t[8, k], cfg_t[9, k], cfg_t[10, k], cfg_t[11, k], cfg_t[12, k], cfg_t[13, k],
-            cfg_t[14, k], cfg_t[15, k], cfg_t[16, k], cfg_t[17, k], cfg_t[18, k],
-            cfg_t[19, k], cfg_t[20, k], cfg_t[21, k], cfg_t[22, k], cfg_t[23, k],
-            cfg_t[24, k], cfg_t[25, k], cfg_t[26, k], cfg_t[27, k], cfg_t[28, k],
-            cfg_t[29, k], cfg_t[30, k], cfg_t[31, k], cfg_t[32, k], cfg_t[33, k],
-            cfg_t[34, k])
+    out = tuple_setitem(cf, C_FORM, form)
+    for j in range(CFG_SWITCHES, CFG_SIZE):
+        out = tuple_setitem(out, j, cfg_t[j, k])
+    return out
 
 
 @jit_inline
@@ -347,7 +342,7 @@ def advance_chunk(c, cfgs, cfg_t, z, noise, status, fail, kin, info, init_kin, o
                 o = outputs(z[0, k], z[1, k], z[2, k], z[3, k], info[s, I_CH], info[s, I_SH],
                             info[s, I_CHI], info[s, I_SHI])
                 if s == count - 1:
-                    for q in range(12):
+                    for q in range(FIN_SIZE):      # the FINAL table: outputs()'s order
                         final[m, q] = o[q]
                 if keep == 2:
                     for q in range(4):
@@ -372,12 +367,9 @@ def members_block(cfgs, cfg_t, z, noise, status, fail, kin, info, init_kin, o0, 
     Members are padded to whole chunks: cfgs (C * MEMBER_CHUNK, CFG_SIZE), cfg_t (C,
     CFG_SIZE, MEMBER_CHUNK) its chunked transpose, z (C, 8, MEMBER_CHUNK), noise (C,
     NOISE_SIZE, MEMBER_CHUNK) the members' noise states, best (C, 3,
-    MEMBER_CHUNK), status, fail (C, MEMBER_CHUNK), final (C * MEMBER_CHUNK, 12); m_count
+    MEMBER_CHUNK), status, fail (C, MEMBER_CHUNK), final (C * MEMBER_CHUNK, FIN_SIZE); m_count
     members are real.  All share every code (trihedron, form, spin law, ideal frame).
     """
     for c in prange(z.shape[0]):
         advance_chunk(c, cfgs, cfg_t[c], z[c], noise[c], status[c], fail[c], kin, info,
                       init_kin, o0, count, keep, m_count, ori, err, tilt, ang, best[c], final)
-
-
-assert CFG_SIZE == 35  # config_row, member_config and config_tuple spell out every slot

@@ -27,21 +27,23 @@ from gyro_platform.core.kernel.kinematics import (anchor_for, attitude_kinematic
 from gyro_platform.core.kernel.layout import (C_A, C_DRIFT, C_ERROR, C_ERROR_RATE, C_ERRORS,
                                               C_FORM, C_GRAVITY, C_IDEAL, C_LAT0, C_LM, C_LM_K,
                                               C_LON0, C_MAX_STEP, C_RADIUS, C_TORQUE, C_TWO_H,
-                                              ERR_ACCELERATION, ERR_ANGULAR_MOMENTUM, ERR_FIX,
-                                              ERR_NONFINITE, ERR_ORDER, ERR_STEPS, ERR_TIME,
-                                              ERR_VELOCITY, GYROCOMPASS, IDEAL_DARBOUX,
+                                              CFG_SIZE, ERR_ACCELERATION, ERR_ANGULAR_MOMENTUM,
+                                              ERR_FIX, ERR_NONFINITE, ERR_ORDER, ERR_STEPS,
+                                              ERR_TIME, ERR_VELOCITY, GYROCOMPASS, IDEAL_DARBOUX,
                                               LATITUDE_LIMIT_DEG, M_ACCEL, M_COUNT, M_DRIFT_ANGLE,
                                               M_ERROR_TIME, M_ERRVAL, M_HAS_ACCEL, M_IMPULSE,
                                               M_KIN_VALID, M_LAT0, M_LON0, M_NOISE, M_SEEDED,
                                               M_STARTED, M_T, M_V, M_Y, MAX_INTERVAL_STEPS,
-                                              NOISE_SIZE, O_F, O_H, O_LAT, O_LON, O_N, O_NORM,
-                                              O_ORI, O_T, O_W, OK, Y_LAT, Y_LON, Y_PSI)
+                                              NOISE_SIZE, O_ANG, O_ERR, O_F, O_H, O_LAT, O_LON,
+                                              O_N, O_NORM, O_ORI, O_T, O_TILT, O_W, OK, Y_ATTITUDE,
+                                              Y_LAT, Y_LON, Y_PSI)
 from gyro_platform.core.kernel.quaternion import (from_rotation_vector, multiply,
                                                   rotate_to_instrument, swing_twist)
-from gyro_platform.jit import jit, jit_inline
+from gyro_platform.jit import jit, jit_inline, tuple_setitem
 
 NAN = math.nan
 NO_KIN = (NAN,) * 13
+NO_CONFIG = (0.0,) * CFG_SIZE    # the tuple config_tuple fills
 
 
 @jit_inline
@@ -53,10 +55,10 @@ def substeps(interval, max_step):
 @jit_inline
 def config_tuple(cfg):
     """Return the configuration vector as a tuple: by value, calls cost no refcounting."""
-    return (cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5], cfg[6], cfg[7], cfg[8], cfg[9],
-            cfg[10], cfg[11], cfg[12], cfg[13], cfg[14], cfg[15], cfg[16], cfg[17], cfg[18],
-            cfg[19], cfg[20], cfg[21], cfg[22], cfg[23], cfg[24], cfg[25], cfg[26], cfg[27],
-            cfg[28], cfg[29], cfg[30], cfg[31], cfg[32], cfg[33], cfg[34])
+    out = NO_CONFIG
+    for j in range(CFG_SIZE):
+        out = tuple_setitem(out, j, cfg[j])
+    return out
 
 
 # =========================================================================== the track
@@ -164,7 +166,7 @@ def error_step(cfg, z, ns, h, kins, gyrocompass):
     """
     :func:`attitude_step` with the instrument errors: then their random parts at its end.
 
-    ns is the noise state (kernel/instrument_errors.py).  Returns (z, ||λ| - 1|, ns, drift
+    ns is the noise state (kernel/drift.py).  Returns (z, ||λ| - 1|, ns, drift
     angle (3), torque impulse (2)) over the step.
     """
     z, err = attitude_step(cfg, z, h, kins, drift_z(cfg, ns))
@@ -303,8 +305,11 @@ def sensed(cfg, z, k):
 def write_outputs(out, cfg, t, z, k, ch, sh, chi, shi, lat, lon, norm_error, n, h):
     """Fill the output vector of one sample; k its attitude kinematics."""
     o = outputs(z[0], z[1], z[2], z[3], ch, sh, chi, shi)
-    for j in range(12):
-        out[O_ORI + j] = o[j]
+    for j in range(4):
+        out[O_ORI + j], out[O_ERR + j] = o[j], o[4 + j]
+    out[O_TILT] = o[8]
+    for j in range(3):
+        out[O_ANG + j] = o[9 + j]
     w = sensed(cfg, z, k)
     for j in range(3):
         out[O_W + j] = w[j]
@@ -442,8 +447,9 @@ def step_sample(cfg, mem, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix, o
     ns = (mem[M_NOISE], mem[M_NOISE + 1], mem[M_NOISE + 2], mem[M_NOISE + 3],
           mem[M_NOISE + 4], mem[M_NOISE + 5], mem[M_NOISE + 6])
     if mem[M_STARTED] != 0.0:
-        z = (mem[M_Y], mem[M_Y + 1], mem[M_Y + 2], mem[M_Y + 3], mem[M_Y + 4], mem[M_Y + 5],
-             mem[M_Y + 6], mem[M_Y + 7])
+        y = M_Y + Y_ATTITUDE
+        z = (mem[y], mem[y + 1], mem[y + 2], mem[y + 3], mem[y + 4], mem[y + 5], mem[y + 6],
+             mem[y + 7])
     else:
         st, val, z, ns = initial_attitude_state(cfg, attitude_kinematics(kin0), ns,
                                                 mem[M_SEEDED] != 0.0)
@@ -474,7 +480,7 @@ def step_sample(cfg, mem, t, ve, vn, has_a, ae, an, has_pos, lat_fix, lon_fix, o
     if st != OK:
         return st
     for j in range(8):
-        mem[M_Y + j] = z[j]
+        mem[M_Y + Y_ATTITUDE + j] = z[j]
     if cfg[C_ERRORS] != 0.0:
         mem[M_SEEDED] = 1.0
         for j in range(NOISE_SIZE):
