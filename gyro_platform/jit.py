@@ -1,8 +1,10 @@
 """
 The one switch between compiled and plain-Python kernels.
 
-Every kernel function is decorated with :data:`jit` (or :data:`jit_inline`, :data:`jit_parallel`),
-and :func:`tuple_setitem` builds fixed-size tuples item by item in either mode.
+Every kernel function is decorated with :data:`jit` (or :data:`jit_inline`, :data:`jit_parallel`);
+:func:`row_into` and :func:`column_into` fill a fixed-size tuple from an array's row or column
+(the configuration vectors, by value) and :func:`tuple_setitem` replaces one item, in either
+mode.
 With numba importable they are compiled on first use and cached next to their source
 (``cache=True``), so later processes load machine code.  Without numba the decorators return
 the functions unchanged: the same scalar code runs as plain Python (about 200 times slower),
@@ -90,6 +92,38 @@ if HAVE_NUMBA:
     jit_parallel = numba.njit(parallel=True, **_OPTIONS)
     prange = numba.prange
     from numba.cpython.unsafe.tuple import tuple_setitem
+    from numba.core import cgutils, types
+    from numba.extending import intrinsic
+
+    def _gather(by_row: bool):
+        """Type and build ``base[:start]`` + an array's items: straight-line IR, no loop."""
+        def typer(typingctx, base, start, array, index):
+            if not (isinstance(base, types.UniTuple) and isinstance(start, types.IntegerLiteral)
+                    and isinstance(array, types.Array) and array.ndim in (1, 2)):
+                return None
+
+            def codegen(context, builder, sig, args):
+                base_v, _, array_v, index_v = args
+                arrty = sig.args[2]
+                ary = context.make_array(arrty)(context, builder, array_v)
+                shape = cgutils.unpack_tuple(builder, ary.shape)
+                strides = cgutils.unpack_tuple(builder, ary.strides)
+                at = context.cast(builder, index_v, sig.args[3], types.intp)
+                out = base_v
+                for j in range(start.literal_value, base.count):
+                    jj = context.get_constant(types.intp, j)
+                    inds = [jj] if arrty.ndim == 1 else [at, jj] if by_row else [jj, at]
+                    ptr = cgutils.get_item_pointer2(context, builder, data=ary.data, shape=shape,
+                                                    strides=strides, layout=arrty.layout,
+                                                    inds=inds)
+                    out = builder.insert_value(out, context.cast(
+                        builder, builder.load(ptr), arrty.dtype, base.dtype), j)
+                return out
+            return base(base, start, array, index), codegen
+        return typer
+
+    row_into = intrinsic(_gather(True))
+    column_into = intrinsic(_gather(False))
 else:
     def jit(function):
         """Return ``function`` unchanged (no numba)."""
@@ -101,5 +135,15 @@ else:
     def tuple_setitem(values: tuple, index: int, value) -> tuple:
         """Return ``values`` with item ``index`` replaced (numba's tuple_setitem)."""
         return values[:index] + (value,) + values[index + 1:]
+
+    def row_into(base: tuple, start: int, array, index: int) -> tuple:
+        """Return base[:start] + array[index, start:len(base)] (1-D array: array[start:])."""
+        items = array[start:len(base)] if array.ndim == 1 else array[index, start:len(base)]
+        return base[:start] + tuple(items)
+
+    def column_into(base: tuple, start: int, array, index: int) -> tuple:
+        """Return base[:start] + array[start:len(base), index] (1-D array: array[start:])."""
+        items = array[start:len(base)] if array.ndim == 1 else array[start:len(base), index]
+        return base[:start] + tuple(items)
     warnings.warn(f'numba is not importable ({_WHY}); gyro_platform runs its kernels as plain '
                   'Python, about 200 times slower', RuntimeWarning, stacklevel=2)

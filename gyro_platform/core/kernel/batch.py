@@ -15,7 +15,7 @@ import math
 
 from gyro_platform.core.kernel.drift import drift_z
 from gyro_platform.core.kernel.kinematics import attitude_kinematics, degrees_lat_lon
-from gyro_platform.core.kernel.layout import (C_ERRORS, C_FORM, CFG_SIZE, CFG_SWITCHES, FIN_SIZE,
+from gyro_platform.core.kernel.layout import (C_ERRORS, C_FORM, CFG_SWITCHES, FIN_SIZE,
                                               GYROCOMPASS, I_CH, I_CHI, I_H, I_K, I_LAT, I_LON,
                                               I_N, I_SH, I_SHI, KIN_SIZE, M_COUNT, M_ERRVAL,
                                               M_STARTED, M_T, NOISE_SIZE, OK, OUT_SIZE, STAGES)
@@ -23,7 +23,8 @@ from gyro_platform.core.kernel.step import (attitude_step, begin_sample, check_s
                                             checked_step, config_tuple, end_sample, error_step,
                                             first_attitude, initial_attitude_state, NO_CONFIG,
                                             outputs, track_step)
-from gyro_platform.jit import jit, jit_inline, jit_parallel, prange, tuple_setitem
+from gyro_platform.jit import (column_into, jit, jit_inline, jit_parallel, prange, row_into,
+                               tuple_setitem)
 import numpy as np
 
 # members advanced side by side: a chunk's state is (8, MEMBER_CHUNK), the member innermost
@@ -195,10 +196,7 @@ def init_row(init_kin, g):
 @jit_inline
 def config_row(cfgs, m):
     """:func:`config_tuple` of row m of a (M, CFG_SIZE) array, without making a view."""
-    out = NO_CONFIG
-    for j in range(CFG_SIZE):
-        out = tuple_setitem(out, j, cfgs[m, j])
-    return out
+    return row_into(NO_CONFIG, 0, cfgs, m)
 
 
 @jit_inline
@@ -210,10 +208,7 @@ def member_config(cf, form, cfg_t, k):
     fold away and the member loop is straight-line) and k's numbers from cfg_t (CFG_SIZE,
     chunk).
     """
-    out = tuple_setitem(cf, C_FORM, form)
-    for j in range(CFG_SWITCHES, CFG_SIZE):
-        out = tuple_setitem(out, j, cfg_t[j, k])
-    return out
+    return column_into(tuple_setitem(cf, C_FORM, form), CFG_SWITCHES, cfg_t, k)
 
 
 @jit_inline

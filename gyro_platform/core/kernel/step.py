@@ -39,7 +39,7 @@ from gyro_platform.core.kernel.layout import (C_A, C_DRIFT, C_ERROR, C_ERROR_RAT
                                               Y_LAT, Y_LON, Y_PSI)
 from gyro_platform.core.kernel.quaternion import (from_rotation_vector, multiply,
                                                   rotate_to_instrument, swing_twist)
-from gyro_platform.jit import jit, jit_inline, tuple_setitem
+from gyro_platform.jit import jit, jit_inline, row_into
 
 NAN = math.nan
 NO_KIN = (NAN,) * 13
@@ -55,10 +55,7 @@ def substeps(interval, max_step):
 @jit_inline
 def config_tuple(cfg):
     """Return the configuration vector as a tuple: by value, calls cost no refcounting."""
-    out = NO_CONFIG
-    for j in range(CFG_SIZE):
-        out = tuple_setitem(out, j, cfg[j])
-    return out
+    return row_into(NO_CONFIG, 0, cfg, 0)
 
 
 # =========================================================================== the track
