@@ -69,6 +69,13 @@ def source_values(params: dict, system) -> tuple[dict, bool]:
     for source in ERROR_SOURCES:
         filled = source.fill(params, system)
         values.update(filled)
-        on = on or any(np.any(np.asarray(filled[slot.name], dtype=float) != 0.0)
-                       for slot in source.slots if slot.name not in source.settings)
-    return values, bool(on)
+        on = on or any(v != 0.0 for slot in source.slots if slot.name not in source.settings
+                       for v in _numbers(filled[slot.name]))
+    return values, on
+
+
+def _numbers(value) -> tuple | list:
+    """Return a slot value (a number, a sequence or an array of them) as a flat sequence."""
+    if isinstance(value, np.ndarray):
+        return value.ravel().tolist()
+    return value if isinstance(value, (list, tuple)) else (value,)

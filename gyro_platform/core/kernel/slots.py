@@ -63,11 +63,12 @@ class Table:
 
     def pack(self, values: dict) -> np.ndarray:
         """Return the vector of ``values`` by field name; every field must be given."""
-        missing = [slot.name for slot in self.slots if slot.name not in values]
-        unknown = sorted(set(values) - set(self.start))
-        if missing or unknown:
-            raise ValueError(f'fields missing {missing}, unknown {unknown}')
+        if values.keys() != self.start.keys():
+            missing = [slot.name for slot in self.slots if slot.name not in values]
+            raise ValueError(f'fields missing {missing}, unknown '
+                             f'{sorted(set(values) - set(self.start))}')
         vector = np.zeros(self.size)
+        index = self._index
         for name, value in values.items():
-            vector[self.index(name)] = value
+            vector[index[name]] = value
         return vector
