@@ -160,6 +160,10 @@ class DiagnosticsWatch:
 
     def close(self):
         self._rclpy.try_shutdown()
+        # joined before the interpreter exits: a spin thread alive then aborts the process
+        # ("terminate called without an active exception")
+        self._thread.join(timeout=10.0)
+        self.node.destroy_node()
 
 
 def run_live(config: str, values: dict, bag: str, duration: float, rate: float,
@@ -180,6 +184,11 @@ def run_live(config: str, values: dict, bag: str, duration: float, rate: float,
     return codes
 
 
+def _sigint_default() -> None:
+    """In a child before exec: take SIGINT's default back (a backgrounded make ignores it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _run_processes(config, values, bag, duration, rate, time_scale, log,
                    start_time=-1.0) -> tuple[int, int]:
     samples = math.floor(duration * rate + 1e-9) + 1
@@ -189,7 +198,7 @@ def _run_processes(config, values, bag, duration, rate, time_scale, log,
         # reliable input from base_motion's 2000-deep history: a busy machine slows the
         # node down for seconds without losing samples (best effort loses them)
         '-p', 'input_reliability:=reliable', '-p', 'input_depth:=2000'],
-        stdout=log, stderr=log)
+        stdout=log, stderr=log, preexec_fn=_sigint_default)
     watch = DiagnosticsWatch()
     motion = None
     print('  starting the node and base_motion...', end='', flush=True)
@@ -203,7 +212,8 @@ def _run_processes(config, values, bag, duration, rate, time_scale, log,
             '-p', f"initial_latitude:={values['initial_latitude']}",
             '-p', f"initial_longitude:={values['initial_longitude']}",
             '-p', f"earth_radius:={values['earth_radius']}",
-            '-p', f"gravity:={values['gravity']}"], stdout=log, stderr=log)
+            '-p', f"gravity:={values['gravity']}"], stdout=log, stderr=log,
+            preexec_fn=_sigint_default)
         deadline = time.monotonic() + duration / time_scale + STARTUP_BUDGET_S
         last, last_change, started = -1, time.monotonic(), time.monotonic()
         shown, tty = -1, sys.stdout.isatty()

@@ -9,44 +9,39 @@ with the same decoders (:func:`input_decoders`), gate and encoder frames
 
 The few reads of the kernel's output vector and configuration that the node's diagnostics
 need are here, each in one function (:func:`is_finite_state`, :func:`step_figures`,
-:func:`tilt_of`, :func:`errors_on`), and so is the warm-up (:func:`warm_up`).
+:func:`tilt_of`); the node's warm-up is :func:`gyro_platform.warm.warm_node`.
 """
 from __future__ import annotations
 
 from gyro_platform.core.gate import ACCELERATION, FIX, Gate, Released, VELOCITY
-from gyro_platform.core.kernel.layout import (C_ERRORS, O_ANG, O_F, O_H, O_N, O_NORM, O_ORI,
-                                              O_TILT, O_W, OUT_SIZE)
+from gyro_platform.core.kernel.face import field_indices, output
 from gyro_platform.node_parameters import (core_params, gate_values, imu_covariances,
                                            input_frame_names)
-from gyro_platform.wire.cdr import (decode, DECODED, heading_rotation, input_frames,
-                                    platform_frames, PlatformEncoder, STAMPED_VECTOR)
-from gyro_platform.wire.inputs import gate_event, InputDecoder
-from gyro_platform.wire.outputs import Output, OUTPUTS
+from gyro_platform.wire.cdr import heading_rotation, input_frames, platform_frames, PlatformEncoder
+from gyro_platform.wire.inputs import InputDecoder
+from gyro_platform.wire.outputs import Output
 from gyro_platform.wire.topics import ACCELERATION_TYPE, FIX_TYPE, VELOCITY_INPUTS
 import numpy as np
 
-# the slots of the output vector the messages carry: checked finite before any is built
-_PUBLISHED_SLOTS = np.r_[O_ORI:O_ANG + 3, O_W:O_F + 3]
+# the numbers of a state the messages carry: checked finite before any is built
+_PUBLISHED = field_indices('orientation', 'error', 'tilt', 'error_angles', 'angular_velocity',
+                           'specific_force')
 
 
 def is_finite_state(row: np.ndarray) -> bool:
     """Return True when every number the output messages carry of ``row`` is finite."""
-    return bool(np.isfinite(row[_PUBLISHED_SLOTS]).all())
+    return bool(np.isfinite(row[_PUBLISHED]).all())
 
 
 def step_figures(row: np.ndarray) -> tuple[float, int, float]:
     """Return (integration step s, substeps, quaternion norm error) of a state."""
-    return float(row[O_H]), int(row[O_N]), float(row[O_NORM])
+    return (float(output(row, 'step')), int(output(row, 'substeps')),
+            float(output(row, 'norm_error')))
 
 
 def tilt_of(row: np.ndarray) -> float:
     """Return the tilt angle (rad) of a state."""
-    return float(row[O_TILT])
-
-
-def errors_on(gate: Gate) -> bool:
-    """Return True when the gate's simulator applies instrument errors."""
-    return bool(gate.config[C_ERRORS])
+    return float(output(row, 'tilt'))
 
 
 def input_types(values: dict) -> dict[int, str]:
@@ -120,19 +115,3 @@ class PlatformPipeline:
             return None
         encode = self.encoder.encode
         return [(out, encode(out.message, ns, row)) for out in wanted]
-
-
-def warm_up(values: dict) -> None:
-    """
-    Run a throw-away gate over a few samples, so that the kernels are loaded before the input.
-
-    On a fresh install they are compiled here; otherwise the first sample would block the
-    executor for up to a second and the best-effort input queue would overflow.
-    """
-    gate = Gate(core_params(values), gate_values(values))
-    for k in range(3):  # moving east at 1 m/s: every trihedron is defined
-        gate.push(VELOCITY, k * 10_000_000, 1.0, 0.0, 0.0)
-    decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR, frames=input_frames('enu', 'odom'))
-    gate_event(VELOCITY, DECODED)
-    for out in OUTPUTS:
-        PlatformEncoder('enu').encode(out.message, 0, np.zeros(OUT_SIZE))

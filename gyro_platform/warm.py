@@ -23,8 +23,9 @@ from gyro_platform.core.gate import Gate, VELOCITY
 from gyro_platform.core.kernel.face import new_rows
 from gyro_platform.core.simulator import simulate, Simulator
 from gyro_platform.progress import ProgressBar
-from gyro_platform.wire.cdr import (decode, heading_rotation, input_frames, ODOMETRY,
+from gyro_platform.wire.cdr import (decode, DECODED, heading_rotation, input_frames, ODOMETRY,
                                     PlatformEncoder, STAMPED_VECTOR, TF)
+from gyro_platform.wire.inputs import gate_event
 import numpy as np
 
 
@@ -77,6 +78,7 @@ def warm_node(params: dict, limits: dict) -> None:
     for k in range(3):  # moving east at 1 m/s: every trihedron is defined
         gate.push(VELOCITY, k * 10_000_000, 1.0, 0.0, 0.0)
     decode(np.zeros(4, dtype=np.uint8), STAMPED_VECTOR, frames=input_frames('enu', 'odom'))
+    gate_event(VELOCITY, DECODED)
     _encoders()
 
 

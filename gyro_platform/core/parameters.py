@@ -295,17 +295,3 @@ def validate_params(params: dict | None) -> dict:
     for spec in CORE_PARAMETERS:
         out[spec.name] = spec.check(params.get(spec.name, spec.default))
     return out
-
-
-def markdown_table(specs: Sequence[ParamSpec] = CORE_PARAMETERS) -> str:
-    """Return the README's parameter table, generated from the specs."""
-    rows = ['| name | type | default | unit | allowed | meaning |', '|---|---|---|---|---|---|']
-    for s in specs:
-        default = list(s.default) if isinstance(s.default, tuple) else s.default
-        rows.append(f'| `{s.name}` | {s.kind} | `{default}` | {s.unit} | {s.allowed()} | '
-                    f'{s.description} |')
-    return '\n'.join(rows)
-
-
-if __name__ == '__main__':  # python -m gyro_platform.core.parameters: docs/reference.md's table
-    print(markdown_table())

@@ -49,9 +49,9 @@ from gyro_platform.bag.schemas import full_definition, message_class
 from gyro_platform.core.error_sources import Applied, applied, mean_applied
 from gyro_platform.core.gate import ACCELERATION, BAD_FRAME, FIX, VELOCITY
 from gyro_platform.core.parameters import ParameterError
-from gyro_platform.node_parameters import (input_frame_names, NODE_BY_NAME, NODE_NAME,
-                                           NODE_PARAMETERS)
-from gyro_platform.pipeline import errors_on, PlatformPipeline, step_figures, tilt_of, warm_up
+from gyro_platform.node_parameters import (core_params, gate_values, input_frame_names,
+                                           NODE_BY_NAME, NODE_NAME, NODE_PARAMETERS)
+from gyro_platform.pipeline import PlatformPipeline, step_figures, tilt_of
 from gyro_platform.ros.console import (assumption_lines, start_lines, status_line, summary_lines,
                                        wrong_type_line)
 from gyro_platform.ros.diagnostics import DiagnosticsSnapshot, to_message
@@ -60,6 +60,7 @@ from gyro_platform.ros.params import declare_node_parameters, unknown_overrides
 from gyro_platform.ros.process import EXIT_FAILURE, run_process, say, spin
 from gyro_platform.ros.recording import NodeRecording
 from gyro_platform.ros.usage import non_ros_args, parser as usage_parser
+from gyro_platform.warm import warm_node
 from gyro_platform.wire.cdr import frame_id_of, input_frames, PlatformEncoder
 from gyro_platform.wire.outputs import OUTPUT_QOS, OUTPUTS, PUBLISHED, TF_TOPIC
 from gyro_platform.wire.topics import (ACCELERATION_TOPIC, ACCELERATION_TYPE, DIAGNOSTICS_TOPIC,
@@ -108,7 +109,7 @@ class GyroPlatformNode(Node):
         # a Ctrl-C inside numba's cache loading prints llvmlite's ignored traceback instead
         with still_starting():
             self.pipeline = PlatformPipeline(self.values)
-            warm_up(self.values)
+            warm_node(core_params(self.values), gate_values(self.values))
         self.gate = self.pipeline.gate
         self.rot = self.pipeline.rot
         for name in _FRAMES:
@@ -418,7 +419,7 @@ class GyroPlatformNode(Node):
                    'acceleration_publishers': self.sub_acceleration.get_publisher_count(),
                    'fix_publishers': self.sub_fix.get_publisher_count()})
         now_applied = applied(self.gate.memory)
-        if errors_on(self.gate):
+        if self.gate.instrument_errors:
             snap.extra.update(_ground_truth(now_applied, prev['applied']))
         self._diag_prev = {'received': self.received, 'counters': counters,
                            'step_errors': self.step_errors, 'time': now,

@@ -28,11 +28,15 @@ from __future__ import annotations
 import math
 
 from gyro_platform.core.gate import QUATERNION_TOLERANCE
-from gyro_platform.core.kernel.layout import O_ANG, O_ERR, O_F, O_ORI, O_TILT, O_W
+from gyro_platform.core.kernel.face import ROW
 from gyro_platform.core.kernel.quaternion import swing_twist
 from gyro_platform.jit import jit, jit_inline
 from gyro_platform.little_endian import f64, i32, put_f64, put_u32, u32
 import numpy as np
+
+# where the encoders find an output row's fields (kernel.face.ROW: starts by name)
+ORIENTATION_AT, ERROR_AT, TILT_AT = ROW.orientation, ROW.error, ROW.tilt
+ERROR_ANGLES_AT, RATE_AT, FORCE_AT = ROW.error_angles, ROW.angular_velocity, ROW.specific_force
 
 DECODED, FOREIGN, CORRUPT, BAD_QUATERNION, WRONG_FRAME = 0, 1, 2, 3, 4
 # what is read from a payload: the linear Vector3 of a TwistStamped or AccelStamped, the
@@ -334,12 +338,12 @@ def put_imu(out, o, ns, child, cov, row, values, tmp8, tmpf):
     orientation: the platform relative to ENU; angular_velocity: its absolute rate; linear
     acceleration: the specific force at the pivot; the covariances' diagonals from cov.
     """
-    values[0], values[1], values[2], values[3] = (row[O_ORI + 1], row[O_ORI + 2],
-                                                  row[O_ORI + 3], row[O_ORI])
+    values[0], values[1], values[2], values[3] = (row[ORIENTATION_AT + 1], row[ORIENTATION_AT + 2],
+                                                  row[ORIENTATION_AT + 3], row[ORIENTATION_AT])
     put_covariance(values, 4, cov[0])
     for j in range(3):
-        values[13 + j] = row[O_W + j]
-        values[25 + j] = row[O_F + j]
+        values[13 + j] = row[RATE_AT + j]
+        values[25 + j] = row[FORCE_AT + j]
     put_covariance(values, 16, cov[1])
     put_covariance(values, 28, cov[2])
     return put_stamped(out, o, ns, child, values, IMU_VALUES, tmp8, tmpf)
@@ -354,8 +358,8 @@ def put_tf(out, o, ns, frame, child, row, values, tmp8, tmpf):
     o = pad(out, d, put_header(out, o + 8, ns, frame), 4)
     o = pad(out, d, put_string(out, o, child), 8)
     values[0], values[1], values[2] = 0.0, 0.0, 0.0
-    values[3], values[4], values[5], values[6] = (row[O_ORI + 1], row[O_ORI + 2],
-                                                  row[O_ORI + 3], row[O_ORI])
+    values[3], values[4], values[5], values[6] = (row[ORIENTATION_AT + 1], row[ORIENTATION_AT + 2],
+                                                  row[ORIENTATION_AT + 3], row[ORIENTATION_AT])
     return put_values(out, o, values, 7, tmp8, tmpf)
 
 
@@ -370,9 +374,9 @@ def tilt_enu(row):
     same axis, whose components are now on east and north.  ψ_e (about the common vertical)
     is the error angles' third.
     """
-    ex, ey, _ = swing_twist(row[O_ORI], row[O_ORI + 1], row[O_ORI + 2], row[O_ORI + 3],
-                            row[O_TILT])
-    return ex, ey, row[O_ANG + 2]
+    ex, ey, _ = swing_twist(row[ORIENTATION_AT], row[ORIENTATION_AT + 1],
+                            row[ORIENTATION_AT + 2], row[ORIENTATION_AT + 3], row[TILT_AT])
+    return ex, ey, row[ERROR_ANGLES_AT + 2]
 
 
 @jit_inline
@@ -396,12 +400,12 @@ def put_platform(out, o, ns, frames, cov, row, which, values, tmp8, tmpf):
         return put_tf(out, o, ns, enu, child, row, values, tmp8, tmpf)
     if which == TILT:
         for j in range(3):
-            values[j] = row[O_ANG + j]
+            values[j] = row[ERROR_ANGLES_AT + j]
         return put_stamped(out, o, ns, ideal, values, 3, tmp8, tmpf)
     if which == TILT_ENU:
         values[0], values[1], values[2] = tilt_enu(row)
         return put_stamped(out, o, ns, enu, values, 3, tmp8, tmpf)
-    base = O_ORI if which == ORIENTATION else O_ERR
+    base = ORIENTATION_AT if which == ORIENTATION else ERROR_AT
     values[0], values[1], values[2], values[3] = (row[base + 1], row[base + 2], row[base + 3],
                                                   row[base])
     return put_stamped(out, o, ns, enu if which == ORIENTATION else ideal, values, 4, tmp8,
