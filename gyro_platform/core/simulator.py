@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from gyro_platform.core.kernel.batch import run_samples
 from gyro_platform.core.kernel.face import (failed_value, integrated_state, new_rows, new_state,
-                                            output, restart, started)
+                                            output, restart, row_fields, started)
 from gyro_platform.core.kernel.step import sample_step
 from gyro_platform.core.kernel_status import kernel_error
 import numpy as np
@@ -55,16 +55,12 @@ class PlatformState:
     def from_row(cls, row: np.ndarray, t: float | None = None,
                  stamp_ns: int | None = None) -> 'PlatformState':
         """Make the state of one kernel output row (copied)."""
-        return cls(t=float(output(row, 't')) if t is None else t,
-                   orientation=output(row, 'orientation').copy(),
-                   error=output(row, 'error').copy(), tilt=float(output(row, 'tilt')),
-                   error_angles=output(row, 'error_angles').copy(),
-                   latitude=float(output(row, 'latitude')),
-                   longitude=float(output(row, 'longitude')),
-                   norm_error=float(output(row, 'norm_error')),
-                   substeps=int(output(row, 'substeps')), step=float(output(row, 'step')),
-                   stamp_ns=stamp_ns, angular_velocity=output(row, 'angular_velocity').copy(),
-                   specific_force=output(row, 'specific_force').copy())
+        f = row_fields(row)
+        return cls(t=f['t'] if t is None else t, orientation=f['orientation'], error=f['error'],
+                   tilt=f['tilt'], error_angles=f['error_angles'], latitude=f['latitude'],
+                   longitude=f['longitude'], norm_error=f['norm_error'],
+                   substeps=int(f['substeps']), step=f['step'], stamp_ns=stamp_ns,
+                   angular_velocity=f['angular_velocity'], specific_force=f['specific_force'])
 
 
 def _vector(value, size: int) -> tuple:

@@ -163,6 +163,16 @@ def output(rows: np.ndarray, name: str) -> np.ndarray:
     return rows[..., OUTPUT.index(name)]
 
 
+_ROW_FIELDS = tuple((s.name, OUTPUT.start[s.name], OUTPUT.width[s.name]) for s in OUTPUT.slots)
+
+
+def row_fields(row: np.ndarray) -> dict:
+    """Return every field of one output row by name: floats, and copied arrays for vectors."""
+    values = row.tolist()       # one conversion, then plain slicing: the streaming step's cost
+    return {name: values[at] if width == 1 else np.array(values[at:at + width])
+            for name, at, width in _ROW_FIELDS}
+
+
 def field_indices(*names: str) -> np.ndarray:
     """Return the indices of the output fields ``names`` in a row, in that order."""
     return np.concatenate([np.arange(OUTPUT.start[n], OUTPUT.start[n] + OUTPUT.width[n])
