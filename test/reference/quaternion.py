@@ -6,7 +6,7 @@ carrying one triad into another, and components transform as v_xyz = λ̄∘v∘
 matrices M, N (C(1.5)), E3, M_ω, M_w, M_g (C(4.1)) are the left/right multiplication matrices
 used by C(4.10).
 
-The core never uses ROS's (x, y, z, w) order; ``gyro_platform.ros.messages`` converts.
+The core never uses ROS's (x, y, z, w) order; ``gyro_platform.wire.cdr`` converts.
 """
 from __future__ import annotations
 
